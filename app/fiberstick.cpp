@@ -1,0 +1,183 @@
+// fiberstick command-line tool. Exit codes: 0 ok, 2 bad input (scene, override, option),
+// 3 numerical failure (with the solver's diagnosis), 4 unexpected internal error.
+#include "core/errors.hpp"
+#include "core/scene.hpp"
+#include "fiberstick_version.hpp"
+#include "impact/single_impact.hpp"
+#include "report.hpp"
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+using namespace fiberstick;
+using nlohmann::json;
+
+namespace {
+
+struct SceneArgs {
+    std::string file;
+    std::vector<std::string> overrides;
+};
+
+void add_scene_args(CLI::App* cmd, SceneArgs& a) {
+    cmd->add_option("scene", a.file, "scene file (TOML, SI units)")->required();
+    cmd->add_option("--set", a.overrides, "override a scene key, e.g. --set impact.velocity=0.3 (repeatable)")
+        ->type_name("KEY=VALUE")
+        ->take_last()
+        ->expected(1)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+}
+
+void print_json(const json& j) { std::cout << j.dump(2) << '\n'; }
+
+int cmd_impact(const SceneArgs& a, bool as_json) {
+    const Scene scene = load_scene_file(a.file, a.overrides);
+    const impact::ContactSetup setup = impact::make_contact_setup(scene);
+    const ContactSolverSpec& sol = scene.solver.contact;
+    const impact::ImpactResult r = impact::resolve_normal_impact(setup, scene.impact.velocity, sol);
+    if (as_json) {
+        json j = app::to_json(r, setup, sol);
+        j["scene"] = scene.source;
+        j["version"] = FIBERSTICK_VERSION;
+        print_json(j);
+    } else {
+        std::cout << fmt::format("fiberstick impact: {} (normal impact on a {} target)\n", scene.source,
+                                 to_string(scene.target.kind))
+                  << app::readable(r, setup, sol);
+    }
+    return 0;
+}
+
+int cmd_vcrit(const SceneArgs& a, bool as_json, double tol) {
+    const Scene scene = load_scene_file(a.file, a.overrides);
+    const impact::ContactSetup setup = impact::make_contact_setup(scene);
+    const ContactSolverSpec& sol = scene.solver.contact;
+    const impact::CriticalVelocity vc = impact::critical_velocity(setup, sol, tol);
+    if (as_json) {
+        json j = app::to_json(setup);
+        j["critical_velocity"] = vc.velocity;
+        j["critical_velocity_normalised"] = vc.normalised;
+        j["undamped_closed_form"] = vc.undamped_closed_form;
+        j["relative_tolerance"] = vc.relative_tolerance;
+        j["episodes"] = vc.episodes;
+        j["models"] = app::models_json(setup, sol);
+        j["scene"] = scene.source;
+        j["version"] = FIBERSTICK_VERSION;
+        print_json(j);
+    } else {
+        std::cout << fmt::format("fiberstick vcrit: {}\n", scene.source)
+                  << fmt::format("critical sticking velocity  v_c = {:.10g} m/s  (= {:.10g} v*, relative tolerance {:g}, {} episodes)\n",
+                                 vc.velocity, vc.normalised, vc.relative_tolerance, vc.episodes)
+                  << fmt::format("undamped closed form        v_c = {:.10g} m/s\n", vc.undamped_closed_form)
+                  << app::readable_setup(setup) << app::readable_models(setup, sol);
+    }
+    return 0;
+}
+
+int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, const std::string& csv_path) {
+    if (!(vmin > 0.0) || !(vmax >= vmin) || !std::isfinite(vmax))
+        throw InputError(fmt::format("restitution: need 0 < --vmin <= --vmax (finite), got --vmin {} --vmax {}", vmin, vmax));
+    if (points < 1 || points > 1000000)
+        throw InputError(fmt::format("restitution: --points {} is out of range: allowed [1, 1000000]", points));
+    const Scene scene = load_scene_file(a.file, a.overrides);
+    const impact::ContactSetup setup = impact::make_contact_setup(scene);
+    const ContactSolverSpec& sol = scene.solver.contact;
+
+    std::ofstream csv;
+    if (!csv_path.empty()) {
+        csv.open(csv_path);
+        if (!csv) throw InputError(fmt::format("restitution: cannot write --csv file '{}'", csv_path));
+        csv << "velocity,outcome,restitution,contact_time,max_overlap,initial_kinetic,first_contact,dashpot,"
+               "rupture,stored_in_contact,final_kinetic,residual\n";
+    }
+    std::cout << fmt::format("fiberstick restitution: {}\n", scene.source) << app::readable_setup(setup);
+    if (setup.law == NormalModel::jkr) {
+        ContactSolverSpec quick = sol;
+        const impact::CriticalVelocity vc = impact::critical_velocity(setup, quick, 1e-8);
+        std::cout << fmt::format("critical sticking velocity v_c = {:.8g} m/s\n", vc.velocity);
+    }
+    std::cout << fmt::format("{:>14} {:>8} {:>13} {:>14} {:>14} {:>11}\n", "velocity_m/s", "outcome",
+                             "restitution", "contact_time_s", "max_overlap_m", "residual/KE");
+    for (int i = 0; i < points; ++i) {
+        const double v = points == 1 ? vmin : vmin * std::pow(vmax / vmin, double(i) / (points - 1));
+        impact::ImpactResult r;
+        try {
+            r = impact::resolve_normal_impact(setup, v, sol);
+        } catch (const NumericalError& e) {
+            throw NumericalError(fmt::format("at velocity {:.9g} m/s (rows before it are written): {}", v, e.what()));
+        }
+        const auto& e = r.energy;
+        std::cout << fmt::format("{:>14.6e} {:>8} {:>13.9f} {:>14.6e} {:>14.6e} {:>11.1e}\n", v,
+                                 impact::to_string(r.outcome), r.restitution, r.contact_time, r.max_overlap,
+                                 e.residual / e.reference);
+        if (csv) {
+            csv << fmt::format("{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n",
+                               v, impact::to_string(r.outcome), r.restitution, r.contact_time, r.max_overlap,
+                               e.initial_kinetic, e.first_contact, e.dashpot, e.rupture, e.stored_in_contact,
+                               e.final_kinetic, e.residual);
+            csv.flush();
+        }
+    }
+    if (csv) std::cout << fmt::format("wrote {}\n", csv_path);
+    std::cout << app::readable_models(setup, sol);
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"fiberstick: adhesive particle impacts on filter fibers (JKR contact, SI units)", "fiberstick"};
+    app.set_version_flag("--version", std::string("fiberstick ") + FIBERSTICK_VERSION);
+    app.require_subcommand(1);
+
+    SceneArgs impact_args, vcrit_args, rest_args;
+    bool impact_json = false, vcrit_json = false;
+    double vcrit_tol = 1e-8, vmin = 0.0, vmax = 0.0;
+    int points = 0;
+    std::string csv_path;
+
+    CLI::App* impact_cmd = app.add_subcommand("impact", "one normal impact of the scene's particle on its target");
+    add_scene_args(impact_cmd, impact_args);
+    impact_cmd->add_flag("--json", impact_json, "print the result as JSON");
+
+    CLI::App* vcrit_cmd = app.add_subcommand("vcrit", "critical sticking velocity (m/s) of the scene's contact");
+    add_scene_args(vcrit_cmd, vcrit_args);
+    vcrit_cmd->add_flag("--json", vcrit_json, "print the result as JSON");
+    vcrit_cmd->add_option("--rtol", vcrit_tol, "relative tolerance on v_c")->capture_default_str();
+
+    CLI::App* rest_cmd = app.add_subcommand("restitution", "restitution e(v) on a log grid of approach speeds");
+    add_scene_args(rest_cmd, rest_args);
+    rest_cmd->add_option("--vmin", vmin, "smallest approach speed, m/s")->required();
+    rest_cmd->add_option("--vmax", vmax, "largest approach speed, m/s")->required();
+    rest_cmd->add_option("--points", points, "number of speeds (log spaced)")->required();
+    rest_cmd->add_option("--csv", csv_path, "also write the curve to this CSV file");
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        const int code = app.exit(e);
+        return code == 0 ? 0 : 2;
+    }
+    try {
+        if (*impact_cmd) return cmd_impact(impact_args, impact_json);
+        if (*vcrit_cmd) return cmd_vcrit(vcrit_args, vcrit_json, vcrit_tol);
+        if (*rest_cmd) return cmd_restitution(rest_args, vmin, vmax, points, csv_path);
+    } catch (const InputError& e) {
+        std::cerr << "fiberstick: error: " << e.what() << '\n';
+        return 2;
+    } catch (const NumericalError& e) {
+        std::cerr << "fiberstick: numerical failure: " << e.what() << '\n';
+        return 3;
+    } catch (const std::exception& e) {
+        std::cerr << "fiberstick: internal error: " << e.what() << '\n';
+        return 4;
+    }
+    return 0;
+}

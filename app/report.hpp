@@ -1,0 +1,20 @@
+#pragma once
+// Output of the commands: JSON documents and readable summaries of impact results.
+#include "impact/single_impact.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace fiberstick::app {
+
+nlohmann::json to_json(const impact::ContactSetup& setup);  // effective properties and scales
+nlohmann::json to_json(const impact::ImpactResult& r, const impact::ContactSetup& setup,
+                       const ContactSolverSpec& solver);
+nlohmann::json models_json(const impact::ContactSetup& setup, const ContactSolverSpec& solver);
+
+std::string readable(const impact::ImpactResult& r, const impact::ContactSetup& setup, const ContactSolverSpec& solver);
+std::string readable_models(const impact::ContactSetup& setup, const ContactSolverSpec& solver);
+std::string readable_setup(const impact::ContactSetup& setup);
+
+}  // namespace fiberstick::app

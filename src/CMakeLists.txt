@@ -1,0 +1,24 @@
+# core: scene files, errors (no physics)
+add_library(fiberstick_core core/scene.cpp)
+target_include_directories(fiberstick_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(fiberstick_core PUBLIC fiberstick_warnings PRIVATE tomlplusplus::tomlplusplus fmt::fmt)
+
+# numerics: the RAII layer around SUNDIALS and small dedicated integrators
+add_library(fiberstick_numerics numerics/sundials.cpp)
+target_include_directories(fiberstick_numerics PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(fiberstick_numerics
+  PUBLIC fiberstick_warnings SUNDIALS::cvode SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense
+  PRIVATE fmt::fmt)
+
+# impact: contact laws and the single-impact engine
+add_library(fiberstick_impact
+  impact/contact_laws.cpp
+  impact/contact_setup.cpp
+  impact/single_impact.cpp
+  impact/normal_episode.cpp
+  impact/normal_episode_cvode.cpp
+  impact/critical_velocity.cpp)
+target_include_directories(fiberstick_impact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(fiberstick_impact PUBLIC fiberstick_core fiberstick_numerics Eigen3::Eigen Boost::boost PRIVATE fmt::fmt)
+
+# flight and deposit start empty (see the issues that build them)

@@ -1,0 +1,572 @@
+// Scene-file parser: TOML -> Scene, with overrides, unknown-key detection and range checks.
+//
+// Pipeline: parse the TOML text -> apply "--set key=value" overrides -> reject unknown tables/keys
+// (schema below) -> read and validate every value into a Scene.
+//
+// Message formats (each prefixed by "<where>: ", where = Scene::source, or "--set" for a value that
+// came from an override):
+//   <key> = <value> is out of range: allowed <interval>
+//   <key> = <value> has the wrong type (<toml type>): expected <what>
+//   <key> = "<text>" is not an allowed value: allowed "a", "b"[; did you mean "a"?]
+//   <key> is missing: <why>, allowed <interval>
+//   <key> = <value> is not a known key[; did you mean '<name>'?]. Allowed in [<table>]: <names>
+//   [<table>] is not a known table[; did you mean '<name>'?]. Allowed at the top level: <names>
+// Syntax errors: "<source>:<line>:<column>: TOML syntax error: <description>".
+//
+// To add a key: list it in kKeys (or its table in kTables) and read it in build_scene().
+#include "core/scene.hpp"
+
+#include <algorithm>
+#include <cerrno>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <span>
+#include <sstream>
+#include <string_view>
+#include <system_error>
+#include <utility>
+
+#include <fmt/format.h>
+#include <toml++/toml.h>
+
+#include "core/errors.hpp"
+
+namespace fiberstick {
+namespace {
+
+using namespace std::string_view_literals;
+
+// ---------------------------------------------------------------------------------------------
+// Schema: every table and every key a scene may contain, by full dotted name. The children of a
+// table are derived from these lists; they drive unknown-key detection and suggestions.
+
+constexpr std::string_view kTables[] = {
+    "particle", "target", "contact", "contact.damping", "impact", "solver", "solver.contact",
+};
+
+constexpr std::string_view kKeys[] = {
+    "particle.diameter",
+    "particle.density",
+    "particle.youngs_modulus",
+    "particle.poisson_ratio",
+    "particle.surface_energy",
+    "target.kind",
+    "target.diameter",
+    "target.youngs_modulus",
+    "target.poisson_ratio",
+    "target.surface_energy",
+    "contact.normal",
+    "contact.rupture",
+    "contact.first_contact_loss",
+    "contact.fiber_radius_rule",
+    "contact.damping.restitution",
+    "contact.damping.alpha",
+    "impact.velocity",
+    "solver.contact.method",
+    "solver.contact.rtol",
+    "solver.contact.atol",
+    "solver.contact.max_steps",
+};
+
+// Enumerated string values; the same tables give to_string().
+template <class E>
+struct Choice {
+    std::string_view name;  // points at a string literal, so name.data() is NUL-terminated
+    E value;
+};
+
+constexpr Choice<TargetKind> kTargetKinds[] = {
+    {"flat", TargetKind::flat}, {"fiber", TargetKind::fiber}, {"sphere", TargetKind::sphere}};
+constexpr Choice<NormalModel> kNormalModels[] = {{"jkr", NormalModel::jkr},
+                                                 {"hertz", NormalModel::hertz}};
+constexpr Choice<RuptureRule> kRuptureRules[] = {
+    {"critical_overlap", RuptureRule::critical_overlap}, {"max_tension", RuptureRule::max_tension}};
+constexpr Choice<FiberRadiusRule> kFiberRadiusRules[] = {{"cross", FiberRadiusRule::cross},
+                                                         {"geometric", FiberRadiusRule::geometric},
+                                                         {"flat", FiberRadiusRule::flat}};
+constexpr Choice<ContactMethod> kContactMethods[] = {{"dopri5", ContactMethod::dopri5},
+                                                     {"cvode_bdf", ContactMethod::cvode_bdf}};
+constexpr Choice<FirstContactLoss::Kind> kLossKinds[] = {
+    {"off", FirstContactLoss::Kind::off}, {"snap_on", FirstContactLoss::Kind::snap_on}};
+
+template <class E>
+const char* name_of(std::span<const Choice<E>> choices, E value) {
+    for (const auto& c : choices)
+        if (c.value == value) return c.name.data();
+    return "?";
+}
+
+// An interval of allowed numbers; NaN and (with an infinite bound) infinities are never inside.
+struct Range {
+    double lo, hi;
+    bool lo_closed, hi_closed;
+
+    bool contains(double v) const {
+        return (lo_closed ? v >= lo : v > lo) && (hi_closed ? v <= hi : v < hi);
+    }
+    std::string text() const {
+        return fmt::format("{}{}, {}{}", lo_closed ? '[' : '(', lo, hi, hi_closed ? ']' : ')');
+    }
+};
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr Range kPositive{0.0, kInf, false, false};
+constexpr Range kNonNegative{0.0, kInf, true, false};
+constexpr Range kPoisson{0.0, 0.5, true, false};
+constexpr Range kRestitution{0.0, 1.0, false, true};
+constexpr Range kAlpha{0.0, 10.0, true, true};
+constexpr Range kRtol{1e-14, 1e-2, true, true};
+constexpr Range kAtol{0.0, 1e-2, false, true};
+constexpr Range kMaxSteps{10.0, kInf, true, false};
+
+// ---------------------------------------------------------------------------------------------
+// Small helpers: names, suggestions, value text.
+
+std::string_view parent_of(std::string_view dotted) {
+    const auto dot = dotted.rfind('.');
+    return dot == std::string_view::npos ? std::string_view{} : dotted.substr(0, dot);
+}
+
+std::string_view leaf_of(std::string_view dotted) {
+    const auto dot = dotted.rfind('.');
+    return dot == std::string_view::npos ? dotted : dotted.substr(dot + 1);
+}
+
+std::string join(std::string_view table, std::string_view name) {
+    return table.empty() ? std::string(name) : fmt::format("{}.{}", table, name);
+}
+
+bool contains(std::span<const std::string_view> names, std::string_view name) {
+    return std::find(names.begin(), names.end(), name) != names.end();
+}
+bool is_known_table(std::string_view dotted) { return contains(kTables, dotted); }
+bool is_known_key(std::string_view dotted) { return contains(kKeys, dotted); }
+
+std::size_t levenshtein(std::string_view a, std::string_view b) {
+    std::vector<std::size_t> row(b.size() + 1);
+    for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+    for (std::size_t i = 1; i <= a.size(); ++i) {
+        std::size_t diag = row[0];
+        row[0] = i;
+        for (std::size_t j = 1; j <= b.size(); ++j) {
+            const std::size_t up = row[j];
+            row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
+            diag = up;
+        }
+    }
+    return row[b.size()];
+}
+
+// The closest candidate within a small edit distance (<= 2, or <= a third of the length), if any.
+std::optional<std::string_view> closest(std::string_view typed,
+                                        const std::vector<std::string_view>& candidates) {
+    std::optional<std::string_view> best;
+    std::size_t best_d = 0;
+    for (const auto c : candidates) {
+        const std::size_t d = levenshtein(typed, c);
+        const std::size_t limit = std::max<std::size_t>(2, std::max(typed.size(), c.size()) / 3);
+        if (d <= limit && (!best || d < best_d)) {
+            best = c;
+            best_d = d;
+        }
+    }
+    return best;
+}
+
+std::string float_text(double v) {
+    std::string s = fmt::format("{}", v);
+    if (s.find_first_of(".en") == std::string::npos) s += ".0";  // keep 1e5 recognisably a float
+    return s;
+}
+
+std::string value_text(const toml::node& n) {
+    if (const auto* s = n.as_string()) return fmt::format("{:?}", s->get());
+    if (const auto* f = n.as_floating_point()) return float_text(f->get());
+    if (const auto* i = n.as_integer()) return fmt::format("{}", i->get());
+    if (const auto* b = n.as_boolean()) return b->get() ? "true" : "false";
+    std::ostringstream os;
+    n.visit([&](const auto& x) { os << x; });
+    return os.str();
+}
+
+std::string type_text(const toml::node& n) {
+    std::ostringstream os;
+    os << n.type();
+    return os.str();
+}
+
+// "key = value", or "[key]" for a table.
+std::string subject(std::string_view key, const toml::node& n) {
+    return n.is_table() ? fmt::format("[{}]", key) : fmt::format("{} = {}", key, value_text(n));
+}
+
+template <class E>
+std::string quoted_names(std::span<const Choice<E>> choices) {
+    std::string out;
+    for (const auto& c : choices) out += fmt::format("{}\"{}\"", out.empty() ? "" : ", ", c.name);
+    return out;
+}
+
+// Unknown table or key `name` inside table `table` ("" = top level). `node` is its value.
+[[noreturn]] void throw_unknown(std::string_view where, std::string_view table,
+                                std::string_view name, const toml::node& node) {
+    std::vector<std::string_view> names;
+    std::string allowed;
+    for (const auto k : kKeys)
+        if (parent_of(k) == table) {
+            names.push_back(leaf_of(k));
+            allowed += fmt::format("{}{}", allowed.empty() ? "" : ", ", leaf_of(k));
+        }
+    for (const auto t : kTables)
+        if (parent_of(t) == table) {
+            names.push_back(leaf_of(t));
+            allowed += fmt::format("{}[{}]", allowed.empty() ? "" : ", ", t);
+        }
+    const std::string full = join(table, name);
+    const std::string what = node.is_table()
+                                 ? fmt::format("[{}] is not a known table", full)
+                                 : fmt::format("{} is not a known key", subject(full, node));
+    const auto best = closest(name, names);
+    const std::string hint = best ? fmt::format("; did you mean '{}'?", *best) : std::string(".");
+    const std::string level =
+        table.empty() ? std::string("at the top level") : fmt::format("in [{}]", table);
+    throw InputError(fmt::format("{}: {}{} Allowed {}: {}", where, what, hint, level, allowed));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Overrides: "dotted.key=value", applied to the parsed table before validation.
+
+std::string_view trim(std::string_view s) {
+    const auto first = s.find_first_not_of(" \t\r\n");
+    if (first == std::string_view::npos) return {};
+    return s.substr(first, s.find_last_not_of(" \t\r\n") - first + 1);
+}
+
+constexpr std::string_view kOverrideOrigin = "--set";
+
+// The override value as a TOML value (a one-entry document "v = <text>"), else the raw text.
+toml::table parse_override_value(std::string_view text) {
+    try {
+        toml::table doc = toml::parse(fmt::format("v = {}", text), "--set"sv);
+        if (doc.size() == 1 && doc.contains("v")) return doc;
+    } catch (const toml::parse_error&) {
+        // not a TOML value: fall back to the text itself
+    }
+    toml::table doc;
+    doc.insert("v", std::string(text));
+    return doc;
+}
+
+// Applies the overrides in order; returns the dotted keys they set.
+std::vector<std::string> apply_overrides(toml::table& root,
+                                         const std::vector<std::string>& overrides,
+                                         std::string_view source) {
+    std::vector<std::string> applied;
+    for (const auto& ov : overrides) {
+        const auto eq = ov.find('=');
+        if (eq == std::string::npos)
+            throw InputError(fmt::format(
+                "{}: override '{}' is not of the form key=value (e.g. impact.velocity=0.3)",
+                kOverrideOrigin, ov));
+        const std::string_view key = trim(std::string_view(ov).substr(0, eq));
+        if (key.empty())
+            throw InputError(
+                fmt::format("{}: override '{}' has an empty key", kOverrideOrigin, ov));
+
+        std::vector<std::string_view> parts;
+        for (std::size_t start = 0;;) {
+            const auto dot = key.find('.', start);
+            parts.push_back(trim(key.substr(start, dot - start)));
+            if (parts.back().empty())
+                throw InputError(fmt::format("{}: override '{}' has an empty part in key '{}'",
+                                             kOverrideOrigin, ov, key));
+            if (dot == std::string_view::npos) break;
+            start = dot + 1;
+        }
+
+        toml::table value_doc = parse_override_value(trim(std::string_view(ov).substr(eq + 1)));
+        toml::node& value = *value_doc.get("v");
+
+        toml::table* table = &root;
+        std::string path;
+        for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
+            const std::string full = join(path, parts[i]);
+            if (is_known_key(full))
+                throw InputError(fmt::format("{}: override '{}': {} is a key, not a table",
+                                             kOverrideOrigin, ov, full));
+            if (!is_known_table(full)) {
+                const toml::table as_table;  // an intermediate part names a table
+                throw_unknown(kOverrideOrigin, path, parts[i], as_table);
+            }
+            toml::node* existing = table->get(parts[i]);
+            if (!existing)
+                existing = table->insert(parts[i], toml::table{}).first->second.as_table();
+            if (!existing->is_table())
+                throw InputError(fmt::format("{}: {} has the wrong type ({}): expected a table",
+                                             source, subject(full, *existing),
+                                             type_text(*existing)));
+            table = existing->as_table();
+            path = full;
+        }
+        const std::string full = join(path, parts.back());
+        if (!is_known_key(full) && !is_known_table(full))
+            throw_unknown(kOverrideOrigin, path, parts.back(), value);
+        value.visit([&](auto& v) { table->insert_or_assign(parts.back(), std::move(v)); });
+        applied.push_back(full);
+    }
+    return applied;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reading validated values out of the (overridden) table.
+
+class SceneReader {
+public:
+    SceneReader(const toml::table& root, std::string_view source,
+                std::vector<std::string> overridden)
+        : root_(root), source_(source), overridden_(std::move(overridden)) {}
+
+    // Where the value at `key` came from: the file, or "--set" if it (or a table holding it) was
+    // overridden.
+    std::string_view where(std::string_view key) const {
+        for (const auto& o : overridden_)
+            if (key == o || (key.size() > o.size() && key.starts_with(o) && key[o.size()] == '.'))
+                return kOverrideOrigin;
+        return source_;
+    }
+
+    [[noreturn]] void fail(std::string_view key, std::string_view message) const {
+        throw InputError(fmt::format("{}: {}", where(key), message));
+    }
+    [[noreturn]] void fail_type(std::string_view key, const toml::node& n,
+                                std::string_view expected) const {
+        fail(key, fmt::format("{} has the wrong type ({}): expected {}", subject(key, n),
+                              type_text(n), expected));
+    }
+
+    // Rejects any table or key not in the schema (and a known table that is not a table).
+    void check_known(const toml::table& table, const std::string& path = {}) const {
+        for (const auto& [k, node] : table) {
+            const std::string full = join(path, k.str());
+            if (is_known_key(full)) continue;
+            if (!is_known_table(full)) throw_unknown(where(full), path, k.str(), node);
+            const toml::table* sub = node.as_table();
+            if (!sub) fail_type(full, node, "a table");
+            check_known(*sub, full);
+        }
+    }
+
+    // The node at a dotted key, or nullptr if absent. Tables on the way are known to be tables.
+    const toml::node* find(std::string_view key) const {
+        const toml::table* table = &root_;
+        for (;;) {
+            const auto dot = key.find('.');
+            const toml::node* n = table->get(key.substr(0, dot));
+            if (!n || dot == std::string_view::npos) return n;
+            table = n->as_table();
+            if (!table) return nullptr;
+            key.remove_prefix(dot + 1);
+        }
+    }
+
+    std::optional<double> number(std::string_view key, const Range& range) const {
+        const toml::node* n = find(key);
+        if (!n) return std::nullopt;
+        if (!n->is_number()) fail_type(key, *n, fmt::format("a number in {}", range.text()));
+        const auto* i = n->as_integer();  // any integer is accepted, rounded to the nearest double
+        const double v = i ? static_cast<double>(i->get()) : n->as_floating_point()->get();
+        if (!range.contains(v))
+            fail(key,
+                 fmt::format("{} is out of range: allowed {}", subject(key, *n), range.text()));
+        return v;
+    }
+    double number(std::string_view key, const Range& range, double fallback) const {
+        return number(key, range).value_or(fallback);
+    }
+    double required_number(std::string_view key, const Range& range,
+                           std::string_view why = "it is required") const {
+        if (const auto v = number(key, range)) return *v;
+        fail(key, fmt::format("{} is missing: {}, allowed {}", key, why, range.text()));
+    }
+
+    std::optional<std::int64_t> integer(std::string_view key, const Range& range) const {
+        const toml::node* n = find(key);
+        if (!n) return std::nullopt;
+        if (!n->is_integer()) fail_type(key, *n, fmt::format("an integer in {}", range.text()));
+        const std::int64_t v = n->as_integer()->get();
+        if (!range.contains(static_cast<double>(v)))
+            fail(key,
+                 fmt::format("{} is out of range: allowed {}", subject(key, *n), range.text()));
+        return v;
+    }
+
+    // A string from `choices`; `also` describes further non-string alternatives, if any.
+    template <class E, std::size_t N>
+    E choice(std::string_view key, const Choice<E> (&choices)[N], E fallback,
+             std::string_view also = {}) const {
+        const toml::node* n = find(key);
+        if (!n) return fallback;
+        const std::string allowed =
+            fmt::format("{}{}", quoted_names<E>(choices), also.empty() ? "" : " or ") +
+            std::string(also);
+        const auto* s = n->as_string();
+        if (!s) fail_type(key, *n, fmt::format("a string, allowed {}", allowed));
+        std::vector<std::string_view> names;
+        for (const auto& c : choices) {
+            if (c.name == s->get()) return c.value;
+            names.push_back(c.name);
+        }
+        const auto best = closest(s->get(), names);
+        fail(key, fmt::format("{} is not an allowed value: allowed {}{}", subject(key, *n), allowed,
+                              best ? fmt::format("; did you mean \"{}\"?", *best) : std::string{}));
+    }
+
+private:
+    const toml::table& root_;
+    std::string_view source_;
+    std::vector<std::string> overridden_;
+};
+
+// Elastic and adhesive constants of [table]; each defaults to `fallback`'s, or is required if null.
+Material read_material(const SceneReader& r, std::string_view table, const Material* fallback) {
+    const auto get = [&](std::string_view name, const Range& range, double Material::*field) {
+        const std::string key = join(table, name);
+        return fallback ? r.number(key, range, fallback->*field) : r.required_number(key, range);
+    };
+    Material m;
+    m.youngs_modulus = get("youngs_modulus", kPositive, &Material::youngs_modulus);
+    m.poisson_ratio = get("poisson_ratio", kPoisson, &Material::poisson_ratio);
+    m.surface_energy = get("surface_energy", kNonNegative, &Material::surface_energy);
+    return m;
+}
+
+FirstContactLoss read_first_contact_loss(const SceneReader& r) {
+    constexpr std::string_view key = "contact.first_contact_loss";
+    FirstContactLoss loss;
+    const toml::node* n = r.find(key);
+    if (!n) return loss;
+    const std::string number_text = fmt::format("a number in {}", kNonNegative.text());
+    if (n->is_string()) {
+        loss.kind = r.choice(key, kLossKinds, loss.kind, number_text);
+    } else if (n->is_number()) {
+        loss.kind = FirstContactLoss::Kind::energy;
+        loss.energy = *r.number(key, kNonNegative);
+    } else {
+        r.fail_type(
+            key, *n,
+            fmt::format("{} or {}", quoted_names<FirstContactLoss::Kind>(kLossKinds), number_text));
+    }
+    return loss;
+}
+
+std::optional<DampingSpec> read_damping(const SceneReader& r, std::string_view source) {
+    if (!r.find("contact.damping")) return std::nullopt;
+    const toml::node* e = r.find("contact.damping.restitution");
+    const toml::node* a = r.find("contact.damping.alpha");
+    const std::string ranges =
+        fmt::format("restitution in {} or alpha in {}", kRestitution.text(), kAlpha.text());
+    const auto origin = [&](std::string_view key) {
+        return r.where(key) == kOverrideOrigin ? " (from --set)"sv : ""sv;
+    };
+    if (e && a) {
+        const auto e_from = origin("contact.damping.restitution");
+        const auto a_from = origin("contact.damping.alpha");
+        const bool mixed = e_from.empty() != a_from.empty();
+        throw InputError(fmt::format(
+            "{}: [contact.damping] has both restitution = {}{} and alpha = {}{}: exactly one of "
+            "them is "
+            "allowed ({}){}",
+            source, value_text(*e), e_from, value_text(*a), a_from, ranges,
+            mixed ? "; an override cannot remove a key from the file, so edit the file instead"
+                  : ""));
+    }
+    if (!e && !a)
+        r.fail("contact.damping",
+               fmt::format(
+                   "[contact.damping] has neither restitution nor alpha: exactly one of them is "
+                   "required ({}); remove the table for no damping",
+                   ranges));
+    DampingSpec d;
+    d.restitution = r.number("contact.damping.restitution", kRestitution);
+    d.alpha = r.number("contact.damping.alpha", kAlpha);
+    return d;
+}
+
+Scene build_scene(const SceneReader& r, std::string source) {
+    Scene s;
+    s.source = std::move(source);
+
+    if (!r.find("particle"))
+        r.fail("particle",
+               "table [particle] is missing: it is required, with keys diameter, density, "
+               "youngs_modulus, poisson_ratio, surface_energy");
+    s.particle.diameter = r.required_number("particle.diameter", kPositive);
+    s.particle.density = r.required_number("particle.density", kPositive);
+    s.particle.material = read_material(r, "particle", nullptr);
+
+    s.target.kind = r.choice("target.kind", kTargetKinds, s.target.kind);
+    if (s.target.kind == TargetKind::flat) {
+        s.target.diameter = r.number("target.diameter", kPositive, s.target.diameter);  // unused
+    } else {
+        s.target.diameter = r.required_number(
+            "target.diameter", kPositive,
+            fmt::format("it is required for target.kind = \"{}\"", to_string(s.target.kind)));
+    }
+    s.target.material = read_material(r, "target", &s.particle.material);
+
+    s.contact.normal = r.choice("contact.normal", kNormalModels, s.contact.normal);
+    s.contact.rupture = r.choice("contact.rupture", kRuptureRules, s.contact.rupture);
+    s.contact.first_contact_loss = read_first_contact_loss(r);
+    s.contact.fiber_radius_rule =
+        r.choice("contact.fiber_radius_rule", kFiberRadiusRules, s.contact.fiber_radius_rule);
+    s.contact.damping = read_damping(r, s.source);
+
+    s.impact.velocity = r.number("impact.velocity", kPositive, s.impact.velocity);
+
+    auto& sc = s.solver.contact;
+    sc.method = r.choice("solver.contact.method", kContactMethods, sc.method);
+    sc.rtol = r.number("solver.contact.rtol", kRtol, sc.rtol);
+    sc.atol = r.number("solver.contact.atol", kAtol, sc.atol);
+    sc.max_steps = r.integer("solver.contact.max_steps", kMaxSteps).value_or(sc.max_steps);
+    return s;
+}
+
+}  // namespace
+
+Scene load_scene_string(const std::string& toml_text, const std::string& source_name,
+                        const std::vector<std::string>& overrides) {
+    toml::table root;
+    try {
+        root = toml::parse(toml_text, std::string_view(source_name));
+    } catch (const toml::parse_error& e) {
+        throw InputError(fmt::format("{}:{}:{}: TOML syntax error: {}", source_name,
+                                     e.source().begin.line, e.source().begin.column,
+                                     e.description()));
+    }
+    SceneReader reader(root, source_name, apply_overrides(root, overrides, source_name));
+    reader.check_known(root);
+    return build_scene(reader, source_name);
+}
+
+Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec))
+        throw InputError(fmt::format("{}: cannot read scene file: it is a directory", path));
+    std::ifstream in(path, std::ios::binary);
+    if (!in)
+        throw InputError(fmt::format("{}: cannot open scene file: {}", path,
+                                     std::generic_category().message(errno)));
+    std::ostringstream text;
+    text << in.rdbuf();
+    if (in.bad()) throw InputError(fmt::format("{}: cannot read scene file", path));
+    return load_scene_string(text.str(), path, overrides);
+}
+
+const char* to_string(TargetKind v) { return name_of<TargetKind>(kTargetKinds, v); }
+const char* to_string(NormalModel v) { return name_of<NormalModel>(kNormalModels, v); }
+const char* to_string(RuptureRule v) { return name_of<RuptureRule>(kRuptureRules, v); }
+const char* to_string(FiberRadiusRule v) { return name_of<FiberRadiusRule>(kFiberRadiusRules, v); }
+const char* to_string(ContactMethod v) { return name_of<ContactMethod>(kContactMethods, v); }
+
+}  // namespace fiberstick

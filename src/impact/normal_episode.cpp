@@ -1,0 +1,168 @@
+#include "impact/normal_episode.hpp"
+
+#include "core/errors.hpp"
+#include "impact/contact_laws.hpp"
+#include "numerics/dopri5.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace fiberstick::impact {
+
+const char* to_string(Outcome o) { return o == Outcome::rebound ? "rebound" : "stick"; }
+
+double law_energy(NormalModel law, double q) {
+    return law == NormalModel::jkr ? JkrLaw::energy(q) : HertzLaw::energy(q);
+}
+double law_overlap(NormalModel law, double q) {
+    return law == NormalModel::jkr ? JkrLaw::overlap(q) : HertzLaw::overlap(q);
+}
+
+EpisodeGeometry episode_geometry(const NormalProblem& pr) {
+    if (pr.law == NormalModel::hertz) return {0.0, 0.0, 0.0, 0.0};
+    return {jkr::x_first_touch, pr.rupture_radius, JkrLaw::energy(jkr::x_first_touch),
+            JkrLaw::energy(pr.rupture_radius)};
+}
+
+double start_episode(const NormalProblem& pr, NormalEpisode& out) {
+    out.energy.initial_kinetic = 0.5 * pr.approach_speed * pr.approach_speed;
+    const double kinetic_after_touch = out.energy.initial_kinetic - pr.first_contact_energy;
+    // first-contact loss (contact.md section 4): v_n <- sqrt(v_n^2 - 2 dE/m), stuck at 0 if negative
+    const double p0 = kinetic_after_touch > 0.0 ? std::sqrt(2.0 * kinetic_after_touch) : 0.0;
+    out.energy.first_contact = out.energy.initial_kinetic - 0.5 * p0 * p0;
+    return p0;
+}
+
+void finish_episode(const NormalProblem& pr, const double* end, NormalEpisode& out) {
+    const EpisodeGeometry geo = episode_geometry(pr);
+    out.contact_time = end[2];
+    out.energy.dashpot = end[3];
+    out.energy.final_kinetic = 0.5 * end[1] * end[1];
+    if (out.outcome == Outcome::rebound) {
+        out.exit_speed = -end[1];
+        out.energy.rupture = geo.energy_rupture - geo.energy_start;
+        out.energy_margin = 0.5 * end[1] * end[1];
+    } else {
+        out.energy.stored_in_contact = law_energy(pr.law, end[0]) - geo.energy_start;
+        out.energy_margin = 0.5 * end[1] * end[1] + law_energy(pr.law, end[0]) - geo.energy_rupture;
+    }
+    const EnergyLedger& e = out.energy;
+    out.energy.residual = e.initial_kinetic - e.first_contact - e.dashpot - e.rupture -
+                          e.stored_in_contact - e.final_kinetic;
+    out.energy.reference = out.outcome == Outcome::rebound
+                               ? e.initial_kinetic
+                               : std::max(e.initial_kinetic, geo.energy_rupture - geo.energy_start);
+}
+
+bool settled_without_turning(const NormalProblem& pr, double q, double p, double rtol) {
+    // Mechanical energy above the zero-load minimum (x = 1) within rtol of the well depth.
+    if (pr.law != NormalModel::jkr || p < 0.0) return false;
+    const double well = JkrLaw::energy(pr.rupture_radius) - JkrLaw::energy(1.0);
+    return 0.5 * p * p + JkrLaw::energy(q) - JkrLaw::energy(1.0) <= rtol * well;
+}
+
+namespace {
+
+using Vec4 = Eigen::Matrix<double, 4, 1>;
+
+// State (q, p, t, D): shape variable, normal velocity d delta/dt, time, dashpot work.
+template <class Law>
+struct EpisodeRhs {
+    double alpha;
+    void operator()(const Vec4& y, Vec4& f) const {
+        const LawPoint L = Law::at(y[0]);
+        const double p = y[1];
+        const double gc = alpha * L.g * L.c;
+        f[0] = p;
+        f[1] = -L.g * L.F - gc * p;
+        f[2] = L.g;
+        f[3] = gc * p * p;
+    }
+};
+
+[[noreturn]] void fail(numerics::StepStatus st, double s, const Vec4& y, const NormalProblem& pr) {
+    const char* why = st == numerics::StepStatus::too_many_steps ? "too many steps (solver.contact.max_steps)"
+                      : st == numerics::StepStatus::step_underflow ? "step size underflow"
+                                                                   : "non-finite state";
+    throw NumericalError(fmt::format(
+        "contact integrator (dopri5) failed: {} at s = {:.6g}; state q = {:.10g}, p = {:.10g}, "
+        "t = {:.10g}, dashpot = {:.10g}; problem: law {}, alpha = {:.6g}, approach speed {:.10g} "
+        "(normalised)",
+        why, s, y[0], y[1], y[2], y[3], to_string(pr.law), pr.alpha, pr.approach_speed));
+}
+
+template <class Law>
+NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
+    const EpisodeGeometry geo = episode_geometry(pr);
+    NormalEpisode out;
+    const double p0 = start_episode(pr, out);
+
+    // First step: a small fraction of the shape variable's O(1) range at speed p0. (Hairer's
+    // heuristic is misled by the quadratures t and D, which start at 0 with large slopes.)
+    const double h0 = 1e-3 / std::max(1.0, p0);
+    numerics::Dopri5Settings set{sol.rtol, sol.atol, sol.max_steps, h0};
+    numerics::Dopri5<4, EpisodeRhs<Law>> ode(EpisodeRhs<Law>{pr.alpha}, set);
+    ode.init(0.0, Vec4(geo.q_start, p0, 0.0, 0.0));
+    const bool adhesive = pr.law == NormalModel::jkr;
+
+    bool compressed = false;
+    Vec4 end;
+    for (;;) {
+        const numerics::StepStatus st = ode.step();
+        if (st != numerics::StepStatus::ok) fail(st, ode.s(), ode.y(), pr);
+        const Vec4& y0 = ode.y_prev();
+        const Vec4& y1 = ode.y();
+        if (!compressed && y0[1] > 0.0 && y1[1] <= 0.0) {
+            out.max_overlap = Law::overlap(ode.locate(1, 0.0).y[0]);
+            compressed = true;
+        }
+        if (!compressed) {
+            if (adhesive && settled_without_turning(pr, y1[0], y1[1], sol.rtol)) {
+                out.max_overlap = std::max(Law::overlap(y1[0]), Law::overlap(1.0));  // the limit of the creep
+                end = y1;
+                out.stick_reason = StickReason::settled;
+                break;
+            }
+            continue;
+        }
+        if (y0[0] > geo.q_rupture && y1[0] <= geo.q_rupture) {
+            end = ode.locate(0, geo.q_rupture).y;
+            out.outcome = Outcome::rebound;
+            break;
+        }
+        if (!adhesive) continue;
+        if (pr.stick_at_outward_turn) {
+            if (y0[1] < 0.0 && y1[1] >= 0.0) {
+                end = ode.locate(1, 0.0).y;
+                out.stick_reason = StickReason::outward_turn;
+                break;
+            }
+        } else {
+            const double mech = 0.5 * y1[1] * y1[1] + Law::energy(y1[0]);
+            if (mech < geo.energy_rupture) {
+                end = y1;
+                out.stick_reason = StickReason::energy_below_rupture;
+                break;
+            }
+        }
+    }
+    finish_episode(pr, end.data(), out);
+    const numerics::Dopri5Stats& s = ode.stats();
+    out.stats.method = ContactMethod::dopri5;
+    out.stats.steps = s.steps;
+    out.stats.rejected_steps = s.rejected;
+    out.stats.rhs_evals = s.rhs_evals;
+    out.stats.event_iterations = s.event_iterations;
+    return out;
+}
+
+}  // namespace
+
+NormalEpisode integrate_normal_episode(const NormalProblem& pr, const ContactSolverSpec& sol) {
+    if (sol.method == ContactMethod::cvode_bdf) return integrate_normal_episode_cvode(pr, sol);
+    return pr.law == NormalModel::jkr ? run<JkrLaw>(pr, sol) : run<HertzLaw>(pr, sol);
+}
+
+}  // namespace fiberstick::impact

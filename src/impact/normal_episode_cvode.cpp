@@ -1,0 +1,127 @@
+// The normal episode with CVODE BDF: the same smooth system as the dopri5 path (contact-radius
+// variable, time change dt/ds = d delta/dq), analytic Jacobian, root functions for the turning
+// points (p = 0) and rupture (q = q_rupture). Kept as the general-purpose reference and for the
+// work-precision comparison (bench/bench_impact).
+#include "core/errors.hpp"
+#include "impact/contact_laws.hpp"
+#include "impact/normal_episode.hpp"
+#include "numerics/sundials.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+namespace fiberstick::impact {
+
+namespace {
+
+template <class Law>
+struct EpisodeSystem final : sundials::OdeSystem {
+    double alpha = 0.0, q_rupture = 0.0;
+    std::size_t size() const override { return 4; }
+    void rhs(double, const double* y, double* f) override {
+        const LawPoint L = Law::at(y[0]);
+        const double gc = alpha * L.g * L.c;
+        f[0] = y[1];
+        f[1] = -L.g * L.F - gc * y[1];
+        f[2] = L.g;
+        f[3] = gc * y[1] * y[1];
+    }
+    bool has_jacobian() const override { return true; }
+    void jacobian(double, const double* y, const double*, double* J) override {
+        const LawPoint L = Law::at(y[0]);
+        const LawSlopes d = Law::slopes(y[0]);
+        const double p = y[1];
+        const double gc = alpha * L.g * L.c, dgc = alpha * (d.dg * L.c + L.g * d.dc);
+        J[1 + 0 * 4] = -(d.dg * L.F + L.g * d.dF) - dgc * p;
+        J[2 + 0 * 4] = d.dg;
+        J[3 + 0 * 4] = dgc * p * p;
+        J[0 + 1 * 4] = 1.0;
+        J[1 + 1 * 4] = -gc;
+        J[3 + 1 * 4] = 2.0 * gc * p;
+    }
+    std::size_t root_count() const override { return 2; }
+    void roots(double, const double* y, double* g) override {
+        g[0] = y[1];              // turning points
+        g[1] = y[0] - q_rupture;  // rupture (downward)
+    }
+};
+
+template <class Law>
+NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
+    const EpisodeGeometry geo = episode_geometry(pr);
+    NormalEpisode out;
+    const double p0 = start_episode(pr, out);
+
+    EpisodeSystem<Law> sys;
+    sys.alpha = pr.alpha;
+    sys.q_rupture = geo.q_rupture;
+    sundials::Cvode cv(sys, sundials::Method::bdf);
+    cv.set_tolerances(sol.rtol, sol.atol);
+    cv.set_max_steps(-1);  // counted here instead, against solver.contact.max_steps
+    const std::array<int, 2> dirs{0, -1};
+    cv.set_root_directions(dirs);
+    cv.set_no_inactive_root_warn();
+    const std::array<double, 4> y0{geo.q_start, p0, 0.0, 0.0};
+    cv.reinit(0.0, y0);
+
+    const bool adhesive = pr.law == NormalModel::jkr;
+    bool compressed = false;
+    std::array<double, 4> end{};
+    for (;;) {
+        if (cv.stats().steps >= sol.max_steps)
+            throw NumericalError(fmt::format(
+                "contact integrator (cvode_bdf) failed: too many steps (solver.contact.max_steps = {}) at s = {:.6g}; "
+                "state q = {:.10g}, p = {:.10g}, t = {:.10g}",
+                sol.max_steps, cv.t(), cv.state()[0], cv.state()[1], cv.state()[2]));
+        const sundials::Result r = cv.step(1e30);
+        const auto y = cv.state();
+        if (r.root_found()) {
+            if (r.roots[0] < 0 && !compressed) {
+                out.max_overlap = Law::overlap(y[0]);
+                compressed = true;
+            } else if (r.roots[1] < 0 && compressed) {
+                std::copy(y.begin(), y.end(), end.begin());
+                out.outcome = Outcome::rebound;
+                break;
+            } else if (r.roots[0] > 0 && compressed && adhesive && pr.stick_at_outward_turn) {
+                std::copy(y.begin(), y.end(), end.begin());
+                out.stick_reason = StickReason::outward_turn;
+                break;
+            }
+            continue;
+        }
+        if (!compressed && adhesive && settled_without_turning(pr, y[0], y[1], sol.rtol)) {
+            out.max_overlap = std::max(Law::overlap(y[0]), Law::overlap(1.0));
+            std::copy(y.begin(), y.end(), end.begin());
+            out.stick_reason = StickReason::settled;
+            break;
+        }
+        if (compressed && adhesive && !pr.stick_at_outward_turn &&
+            0.5 * y[1] * y[1] + Law::energy(y[0]) < geo.energy_rupture) {
+            std::copy(y.begin(), y.end(), end.begin());
+            out.stick_reason = StickReason::energy_below_rupture;
+            break;
+        }
+    }
+    finish_episode(pr, end.data(), out);
+    const sundials::Stats st = cv.stats();
+    out.stats.method = ContactMethod::cvode_bdf;
+    out.stats.steps = st.steps;
+    out.stats.rhs_evals = st.rhs_evals;
+    out.stats.rejected_steps = st.error_test_fails;
+    out.stats.jacobian_evals = st.jacobian_evals;
+    out.stats.root_evals = st.root_evals;
+    out.stats.nonlinear_iterations = st.nonlinear_iters;
+    return out;
+}
+
+}  // namespace
+
+NormalEpisode integrate_normal_episode_cvode(const NormalProblem& pr, const ContactSolverSpec& sol) {
+    return pr.law == NormalModel::jkr ? run<JkrLaw>(pr, sol) : run<HertzLaw>(pr, sol);
+}
+
+}  // namespace fiberstick::impact

@@ -1,0 +1,109 @@
+#include "impact/single_impact.hpp"
+
+#include "core/errors.hpp"
+#include "impact/contact_laws.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+namespace fiberstick::impact {
+
+NormalProblem make_normal_problem(const ContactSetup& c, double velocity, ProblemUnits* units) {
+    NormalProblem pr;
+    pr.law = c.law;
+    pr.alpha = c.alpha;
+    ProblemUnits u{};
+    if (c.law == NormalModel::jkr) {
+        u = {c.critical_overlap, c.time_scale, c.velocity_scale, c.pull_off_force * c.critical_overlap};
+        pr.rupture_radius = rupture_radius(c.rupture);
+        pr.approach_speed = velocity / c.velocity_scale;
+        switch (c.first_contact_loss.kind) {
+            case FirstContactLoss::Kind::off: break;
+            // energy released when the contact snaps on at delta = 0 (contact.md sections 3-4)
+            case FirstContactLoss::Kind::snap_on: pr.first_contact_energy = -jkr::curve_energy(jkr::x_first_touch); break;
+            case FirstContactLoss::Kind::energy: pr.first_contact_energy = c.first_contact_loss.energy; break;
+        }
+    } else {
+        // Hertz impact units: L = (m v^2 / K)^(2/5), K = 4/3 E* sqrt(R); speed 1
+        const double K = 4.0 / 3.0 * c.youngs_modulus * std::sqrt(c.radius) / c.mass;
+        const double L = std::pow(velocity * velocity / K, 0.4);
+        u = {L, L / velocity, velocity, c.mass * velocity * velocity};
+        pr.approach_speed = 1.0;
+    }
+    if (units) *units = u;
+    return pr;
+}
+
+ImpactResult resolve_normal_impact(const ContactSetup& c, double velocity, const ContactSolverSpec& solver) {
+    ImpactResult r;
+    const NormalProblem pr = make_normal_problem(c, velocity, &r.units);
+    r.normalised = integrate_normal_episode(pr, solver);
+    const NormalEpisode& n = r.normalised;
+    r.outcome = n.outcome;
+    r.stick_reason = n.stick_reason;
+    r.approach_velocity = velocity;
+    r.exit_velocity = n.outcome == Outcome::rebound ? n.exit_speed * r.units.velocity : 0.0;
+    r.restitution = n.outcome == Outcome::rebound ? n.exit_speed / pr.approach_speed : 0.0;
+    r.contact_time = n.contact_time * r.units.time;
+    r.max_overlap = n.max_overlap * r.units.length;
+    const double E = r.units.energy;
+    r.energy = {n.energy.initial_kinetic * E, n.energy.first_contact * E, n.energy.dashpot * E,
+                n.energy.rupture * E,         n.energy.stored_in_contact * E, n.energy.final_kinetic * E,
+                n.energy.residual * E,        n.energy.reference * E};
+    return r;
+}
+
+std::vector<ModelReference> describe_models(const ContactSetup& c, const ContactSolverSpec& solver) {
+    std::vector<ModelReference> m;
+    if (c.law == NormalModel::jkr) {
+        m.push_back({"normal", "jkr",
+                     "Johnson, Kendall & Roberts 1971, Proc. R. Soc. A 324:301; normalisation Chokshi, "
+                     "Tielens & Hollenbach 1993, ApJ 407:806"});
+        m.push_back({"contact_life", "hysteretic: forms at delta = 0, survives into tension",
+                     "Thornton & Ning 1998, Powder Technol. 99:154; Marshall 2009, J. Comput. Phys. 228:1541"});
+        if (c.rupture == RuptureRule::critical_overlap)
+            m.push_back({"rupture", "critical_overlap (delta = -delta_C, displacement controlled)",
+                         "Thornton & Ning 1998; Marshall 2009"});
+        else
+            m.push_back({"rupture", "max_tension (F = -F_C, delta = -0.480750 delta_C)",
+                         "Johnson et al. 1971 (load-controlled pull-off); as in LAMMPS GRANULAR jkr"});
+        switch (c.first_contact_loss.kind) {
+            case FirstContactLoss::Kind::off: m.push_back({"first_contact_loss", "off", "-"}); break;
+            case FirstContactLoss::Kind::snap_on:
+                m.push_back({"first_contact_loss", "snap_on (0.846613 F_C delta_C at contact formation)",
+                             "Marshall 2009; Li & Marshall 2007, J. Aerosol Sci. 38:1031"});
+                break;
+            case FirstContactLoss::Kind::energy:
+                m.push_back({"first_contact_loss", fmt::format("{} F_C delta_C at contact formation", c.first_contact_loss.energy),
+                             "Marshall 2009; Li & Marshall 2007"});
+                break;
+        }
+    } else {
+        m.push_back({"normal", c.adhesion_free_jkr ? "hertz (jkr with gamma = 0)" : "hertz",
+                     "Hertz 1882; Johnson 1985, Contact Mechanics, ch. 4 and 11"});
+        if (c.first_contact_loss.kind != FirstContactLoss::Kind::off)
+            m.push_back({"first_contact_loss", "not applied: F_C delta_C = 0 without adhesion", "-"});
+    }
+    if (c.damped || c.alpha_from_restitution) {
+        const std::string how = c.alpha_from_restitution
+                                    ? fmt::format("alpha = {:.9g} from restitution {} (alpha = sqrt5 |ln e| / sqrt(ln^2 e + pi^2))",
+                                                  c.alpha, c.target_restitution)
+                                    : fmt::format("alpha = {}", c.alpha);
+        m.push_back({"damping", "linear dashpot eta_N = alpha sqrt(m k_N), k_N = 4/3 E a, " + how,
+                     "Marshall 2009 (dashpot on the JKR contact); Tsuji, Tanaka & Ishida 1992, Powder Technol. 71:239"});
+    } else {
+        m.push_back({"damping", "none", "-"});
+    }
+    m.push_back({"effective_properties", "1/E* = sum (1-nu^2)/E, gamma = sqrt(gamma_i gamma_j) per surface, w = 2 gamma",
+                 "Johnson 1985; Marshall 2009"});
+    if (solver.method == ContactMethod::dopri5)
+        m.push_back({"contact_integrator", fmt::format("dopri5 in the contact-radius variable, rtol {}", solver.rtol),
+                     "Dormand & Prince 1980, J. Comput. Appl. Math. 6:19; Hairer, Norsett & Wanner 1993, Solving ODEs I"});
+    else
+        m.push_back({"contact_integrator", fmt::format("CVODE BDF in the contact-radius variable, rtol {}", solver.rtol),
+                     "Hindmarsh et al. 2005, ACM TOMS 31:363 (SUNDIALS)"});
+    return m;
+}
+
+}  // namespace fiberstick::impact

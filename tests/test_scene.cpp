@@ -1,0 +1,491 @@
+// Tests of the scene-file parser (src/core/scene.cpp).
+#include "core/scene.hpp"
+
+#include <filesystem>
+#include <functional>
+#include <initializer_list>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/errors.hpp"
+
+namespace fiberstick {
+namespace {
+
+std::string data_path(const std::string& name) {
+#ifdef FIBERSTICK_TEST_DATA_DIR
+    const std::filesystem::path dir = FIBERSTICK_TEST_DATA_DIR;
+#else
+    const std::filesystem::path dir = std::filesystem::path(__FILE__).parent_path() / "data";
+#endif
+    return (dir / name).string();
+}
+
+// A complete [particle] table; most inline scenes start with it.
+const std::string kParticle = R"(
+[particle]
+diameter = 5e-6
+density = 1050.0
+youngs_modulus = 3.0e9
+poisson_ratio = 0.33
+surface_energy = 0.05
+)";
+
+Scene parse(const std::string& extra, const std::vector<std::string>& overrides = {}) {
+    return load_scene_string(kParticle + extra, "scene.toml", overrides);
+}
+
+// The InputError message thrown by `f` (a test failure if it throws nothing).
+std::string error_of(const std::function<void()>& f) {
+    try {
+        f();
+    } catch (const InputError& e) {
+        return e.what();
+    }
+    ADD_FAILURE() << "expected an InputError";
+    return {};
+}
+
+void expect_contains(const std::string& message, std::initializer_list<std::string> parts) {
+    for (const auto& p : parts)
+        EXPECT_NE(message.find(p), std::string::npos) << "missing \"" << p << "\" in: " << message;
+}
+
+void expect_error(const std::string& extra, std::initializer_list<std::string> parts,
+                  const std::vector<std::string>& overrides = {}) {
+    expect_contains(error_of([&] { parse(extra, overrides); }), parts);
+}
+
+void expect_file_error(const std::string& file, std::initializer_list<std::string> parts) {
+    const std::string path = data_path(file);
+    const std::string message = error_of([&] { load_scene_file(path); });
+    expect_contains(message, {path});
+    expect_contains(message, parts);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Good scenes
+
+TEST(Scene, GoodFullFileParsesEveryKey) {
+    const std::string path = data_path("good_full.toml");
+    const Scene s = load_scene_file(path);
+    EXPECT_EQ(s.source, path);
+    EXPECT_DOUBLE_EQ(s.particle.diameter, 5e-6);
+    EXPECT_DOUBLE_EQ(s.particle.density, 1050.0);
+    EXPECT_DOUBLE_EQ(s.particle.material.youngs_modulus, 3.0e9);
+    EXPECT_DOUBLE_EQ(s.particle.material.poisson_ratio, 0.33);
+    EXPECT_DOUBLE_EQ(s.particle.material.surface_energy, 0.05);
+    EXPECT_EQ(s.target.kind, TargetKind::fiber);
+    EXPECT_DOUBLE_EQ(s.target.diameter, 20e-6);
+    EXPECT_DOUBLE_EQ(s.target.material.youngs_modulus, 7.0e10);
+    EXPECT_DOUBLE_EQ(s.target.material.poisson_ratio, 0.22);
+    EXPECT_DOUBLE_EQ(s.target.material.surface_energy, 0.03);
+    EXPECT_EQ(s.contact.normal, NormalModel::hertz);
+    EXPECT_EQ(s.contact.rupture, RuptureRule::max_tension);
+    EXPECT_EQ(s.contact.first_contact_loss.kind, FirstContactLoss::Kind::energy);
+    EXPECT_DOUBLE_EQ(s.contact.first_contact_loss.energy, 0.5);
+    EXPECT_EQ(s.contact.fiber_radius_rule, FiberRadiusRule::geometric);
+    ASSERT_TRUE(s.contact.damping.has_value());
+    EXPECT_DOUBLE_EQ(s.contact.damping->restitution.value_or(-1.0), 0.7);
+    EXPECT_FALSE(s.contact.damping->alpha.has_value());
+    EXPECT_DOUBLE_EQ(s.impact.velocity, 0.25);
+    EXPECT_EQ(s.solver.contact.method, ContactMethod::cvode_bdf);
+    EXPECT_DOUBLE_EQ(s.solver.contact.rtol, 1e-9);
+    EXPECT_DOUBLE_EQ(s.solver.contact.atol, 1e-11);
+    EXPECT_EQ(s.solver.contact.max_steps, 50000);
+}
+
+TEST(Scene, DefaultsForOptionalTablesAndKeys) {
+    const Scene s = load_scene_string(kParticle, "<string>");
+    const Scene defaults;
+    EXPECT_EQ(s.source, "<string>");
+    EXPECT_EQ(s.target.kind, TargetKind::flat);
+    EXPECT_DOUBLE_EQ(s.target.diameter, 0.0);
+    EXPECT_DOUBLE_EQ(s.target.material.youngs_modulus, 3.0e9);
+    EXPECT_DOUBLE_EQ(s.target.material.poisson_ratio, 0.33);
+    EXPECT_DOUBLE_EQ(s.target.material.surface_energy, 0.05);
+    EXPECT_EQ(s.contact.normal, NormalModel::jkr);
+    EXPECT_EQ(s.contact.rupture, RuptureRule::critical_overlap);
+    EXPECT_EQ(s.contact.first_contact_loss.kind, FirstContactLoss::Kind::off);
+    EXPECT_EQ(s.contact.fiber_radius_rule, FiberRadiusRule::cross);
+    EXPECT_FALSE(s.contact.damping.has_value());
+    EXPECT_DOUBLE_EQ(s.impact.velocity, 1.0);
+    EXPECT_EQ(s.solver.contact.method, ContactMethod::dopri5);
+    EXPECT_DOUBLE_EQ(s.solver.contact.rtol, defaults.solver.contact.rtol);
+    EXPECT_DOUBLE_EQ(s.solver.contact.atol, defaults.solver.contact.atol);
+    EXPECT_EQ(s.solver.contact.max_steps, defaults.solver.contact.max_steps);
+}
+
+TEST(Scene, TargetMaterialDefaultsToParticleKeyByKey) {
+    const Scene s = parse("[target]\nkind = \"sphere\"\ndiameter = 1e-5\npoisson_ratio = 0.2\n");
+    EXPECT_EQ(s.target.kind, TargetKind::sphere);
+    EXPECT_DOUBLE_EQ(s.target.diameter, 1e-5);
+    EXPECT_DOUBLE_EQ(s.target.material.poisson_ratio, 0.2);
+    EXPECT_DOUBLE_EQ(s.target.material.youngs_modulus, 3.0e9);
+    EXPECT_DOUBLE_EQ(s.target.material.surface_energy, 0.05);
+}
+
+TEST(Scene, FlatTargetAllowsUnusedDiameter) {
+    const Scene s = parse("[target]\nkind = \"flat\"\ndiameter = 1e-5\n");
+    EXPECT_EQ(s.target.kind, TargetKind::flat);
+}
+
+TEST(Scene, IntegersAcceptedWhereFloatsExpected) {
+    const Scene s = load_scene_string(R"(
+[particle]
+diameter = 1
+density = 1050
+youngs_modulus = 3000000000
+poisson_ratio = 0
+surface_energy = 0
+[contact]
+first_contact_loss = 2
+[contact.damping]
+alpha = 0
+[impact]
+velocity = 3
+)",
+                                      "scene.toml");
+    EXPECT_DOUBLE_EQ(s.particle.diameter, 1.0);
+    EXPECT_DOUBLE_EQ(s.particle.density, 1050.0);
+    EXPECT_DOUBLE_EQ(s.particle.material.youngs_modulus, 3e9);
+    EXPECT_DOUBLE_EQ(s.particle.material.poisson_ratio, 0.0);
+    EXPECT_EQ(s.contact.first_contact_loss.kind, FirstContactLoss::Kind::energy);
+    EXPECT_DOUBLE_EQ(s.contact.first_contact_loss.energy, 2.0);
+    ASSERT_TRUE(s.contact.damping.has_value());
+    EXPECT_DOUBLE_EQ(s.contact.damping->alpha.value_or(-1.0), 0.0);
+    EXPECT_FALSE(s.contact.damping->restitution.has_value());
+    EXPECT_DOUBLE_EQ(s.impact.velocity, 3.0);
+}
+
+TEST(Scene, HugeIntegersAreConvertedToDouble) {
+    const Scene s = parse("", {"particle.density=9007199254740993"});
+    EXPECT_DOUBLE_EQ(s.particle.density, 9007199254740992.0);
+    expect_error("", {"--set: particle.density = -9223372036854775808 is out of range"},
+                 {"particle.density=-9223372036854775808"});
+}
+
+TEST(Scene, FirstContactLossNamedValues) {
+    EXPECT_EQ(parse("[contact]\nfirst_contact_loss = \"off\"\n").contact.first_contact_loss.kind,
+              FirstContactLoss::Kind::off);
+    EXPECT_EQ(
+        parse("[contact]\nfirst_contact_loss = \"snap_on\"\n").contact.first_contact_loss.kind,
+        FirstContactLoss::Kind::snap_on);
+    EXPECT_DOUBLE_EQ(
+        parse("[contact]\nfirst_contact_loss = 0.0\n").contact.first_contact_loss.energy, 0.0);
+}
+
+TEST(Scene, ToStringUsesSceneSpellings) {
+    EXPECT_STREQ(to_string(TargetKind::flat), "flat");
+    EXPECT_STREQ(to_string(TargetKind::fiber), "fiber");
+    EXPECT_STREQ(to_string(TargetKind::sphere), "sphere");
+    EXPECT_STREQ(to_string(NormalModel::jkr), "jkr");
+    EXPECT_STREQ(to_string(NormalModel::hertz), "hertz");
+    EXPECT_STREQ(to_string(RuptureRule::critical_overlap), "critical_overlap");
+    EXPECT_STREQ(to_string(RuptureRule::max_tension), "max_tension");
+    EXPECT_STREQ(to_string(FiberRadiusRule::cross), "cross");
+    EXPECT_STREQ(to_string(FiberRadiusRule::geometric), "geometric");
+    EXPECT_STREQ(to_string(FiberRadiusRule::flat), "flat");
+    EXPECT_STREQ(to_string(ContactMethod::dopri5), "dopri5");
+    EXPECT_STREQ(to_string(ContactMethod::cvode_bdf), "cvode_bdf");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad files (tests/data/bad_*.toml)
+
+TEST(SceneFile, UnknownKeySuggestsKnownKey) {
+    expect_file_error("bad_unknown_key.toml",
+                      {"particle.diamter = 5e-06 is not a known key", "did you mean 'diameter'?",
+                       "Allowed in [particle]: diameter, density"});
+}
+
+TEST(SceneFile, UnknownTableSuggestsKnownTable) {
+    expect_file_error("bad_unknown_table.toml",
+                      {"[contact.dampng] is not a known table", "did you mean 'damping'?"});
+}
+
+TEST(SceneFile, OutOfRangeNamesKeyValueAndRange) {
+    expect_file_error("bad_poisson_range.toml",
+                      {": particle.poisson_ratio = 0.7 is out of range: allowed [0, 0.5)"});
+}
+
+TEST(SceneFile, WrongTypeNamesKeyValueAndRange) {
+    expect_file_error("bad_wrong_type.toml",
+                      {"particle.density = \"heavy\" has the wrong type (string)",
+                       "expected a number in (0, inf)"});
+}
+
+TEST(SceneFile, BadEnumListsAllowedValuesAndSuggests) {
+    expect_file_error("bad_enum.toml", {"contact.normal = \"jrk\" is not an allowed value",
+                                        "allowed \"jkr\", \"hertz\"", "did you mean \"jkr\"?"});
+}
+
+TEST(SceneFile, SyntaxErrorNamesLineAndColumn) {
+    expect_file_error("bad_syntax.toml", {"bad_syntax.toml:3:", "TOML syntax error"});
+}
+
+TEST(SceneFile, DampingWithBothKeys) {
+    expect_file_error("bad_damping_both.toml",
+                      {"[contact.damping] has both restitution = 0.7", "alpha = 0.25",
+                       "exactly one of them is allowed", "(0, 1]", "[0, 10]"});
+}
+
+TEST(SceneFile, FiberTargetNeedsDiameter) {
+    expect_file_error(
+        "bad_fiber_no_diameter.toml",
+        {"target.diameter is missing", "target.kind = \"fiber\"", "allowed (0, inf)"});
+}
+
+TEST(SceneFile, NanIsOutOfRange) {
+    expect_file_error("bad_nan.toml",
+                      {"particle.youngs_modulus = nan is out of range: allowed (0, inf)"});
+}
+
+TEST(SceneFile, MissingFileNamesPath) {
+    const std::string path = data_path("no_such_scene.toml");
+    expect_contains(error_of([&] { load_scene_file(path); }), {path, "cannot open"});
+}
+
+TEST(SceneFile, DirectoryIsNotAScene) {
+    const std::string path = data_path("");
+    expect_contains(error_of([&] { load_scene_file(path); }), {path, "directory"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad inline scenes
+
+TEST(SceneErrors, MissingParticleTable) {
+    expect_contains(error_of([] { load_scene_string("[impact]\nvelocity = 1.0\n", "scene.toml"); }),
+                    {"scene.toml: table [particle] is missing"});
+}
+
+TEST(SceneErrors, MissingRequiredKey) {
+    expect_contains(
+        error_of([] {
+            load_scene_string(
+                "[particle]\ndiameter = 5e-6\ndensity = 1000.0\n"
+                "youngs_modulus = 1e9\npoisson_ratio = 0.3\n",
+                "scene.toml");
+        }),
+        {"scene.toml: particle.surface_energy is missing: it is required, allowed [0, inf)"});
+}
+
+TEST(SceneErrors, InfinityIsOutOfRange) {
+    expect_error("[impact]\nvelocity = inf\n",
+                 {"scene.toml: impact.velocity = inf is out of range: allowed (0, inf)"});
+    expect_error("[impact]\nvelocity = -inf\n", {"impact.velocity = -inf is out of range"});
+}
+
+TEST(SceneErrors, RangesOfEveryBoundedKey) {
+    expect_error("[impact]\nvelocity = 0\n",
+                 {"impact.velocity = 0 is out of range: allowed (0, inf)"});
+    expect_error("[target]\nkind = \"sphere\"\ndiameter = -1e-6\n",
+                 {"target.diameter = -1e-06 is out of range: allowed (0, inf)"});
+    expect_error("[target]\nsurface_energy = -0.1\n",
+                 {"target.surface_energy = -0.1 is out of range: allowed [0, inf)"});
+    expect_error("[target]\npoisson_ratio = 0.5\n",
+                 {"target.poisson_ratio = 0.5 is out of range: allowed [0, 0.5)"});
+    expect_error("[contact]\nfirst_contact_loss = -1\n",
+                 {"contact.first_contact_loss = -1 is out of range: allowed [0, inf)"});
+    expect_error("[contact.damping]\nrestitution = 0\n",
+                 {"contact.damping.restitution = 0 is out of range: allowed (0, 1]"});
+    expect_error("[contact.damping]\nrestitution = 1.5\n",
+                 {"contact.damping.restitution = 1.5 is out of range: allowed (0, 1]"});
+    expect_error("[contact.damping]\nalpha = 10.5\n",
+                 {"contact.damping.alpha = 10.5 is out of range: allowed [0, 10]"});
+    expect_error("[solver.contact]\nrtol = 1e-15\n",
+                 {"solver.contact.rtol = 1e-15 is out of range: allowed [1e-14, 0.01]"});
+    expect_error("[solver.contact]\natol = 0.0\n",
+                 {"solver.contact.atol = 0.0 is out of range: allowed (0, 0.01]"});
+    expect_error("[solver.contact]\nmax_steps = 9\n",
+                 {"solver.contact.max_steps = 9 is out of range: allowed [10, inf)"});
+}
+
+TEST(SceneErrors, BoundaryValuesAccepted) {
+    const Scene s = parse(
+        "[contact.damping]\nalpha = 10\n[solver.contact]\nrtol = 1e-14\natol = 1e-2\nmax_steps = "
+        "10\n");
+    EXPECT_DOUBLE_EQ(s.contact.damping->alpha.value_or(-1.0), 10.0);
+    EXPECT_DOUBLE_EQ(s.solver.contact.rtol, 1e-14);
+    EXPECT_DOUBLE_EQ(s.solver.contact.atol, 1e-2);
+    EXPECT_EQ(s.solver.contact.max_steps, 10);
+    EXPECT_DOUBLE_EQ(
+        parse("[contact.damping]\nrestitution = 1\n").contact.damping->restitution.value_or(0),
+        1.0);
+}
+
+TEST(SceneErrors, WrongTypes) {
+    expect_error(
+        "[impact]\nvelocity = true\n",
+        {"impact.velocity = true has the wrong type (boolean): expected a number in (0, inf)"});
+    expect_error("[impact]\nvelocity = [1.0, 2.0]\n",
+                 {"impact.velocity = ", "has the wrong type (array)"});
+    expect_error("[impact]\nvelocity = \"1.0\"\n",
+                 {"impact.velocity = \"1.0\" has the wrong type"});
+    expect_error(
+        "[solver.contact]\nmax_steps = 1e5\n",
+        {"solver.contact.max_steps = 100000.0 has the wrong type (floating-point): expected an "
+         "integer in [10, inf)"});
+    expect_error(
+        "[contact]\nnormal = 1\n",
+        {"contact.normal = 1 has the wrong type (integer): expected a string, allowed \"jkr\", "
+         "\"hertz\""});
+    expect_error("[contact]\nfirst_contact_loss = false\n",
+                 {"contact.first_contact_loss = false has the wrong type (boolean)",
+                  "\"off\", \"snap_on\" or a number in [0, inf)"});
+    expect_contains(error_of([] { load_scene_string("impact = 3\n" + kParticle, "scene.toml"); }),
+                    {"scene.toml: impact = 3 has the wrong type (integer): expected a table"});
+    expect_error("[impact.velocity]\nx = 1\n", {"[impact.velocity] has the wrong type (table)"});
+}
+
+TEST(SceneErrors, BadEnumsEverywhere) {
+    expect_error(
+        "[target]\nkind = \"fibre\"\ndiameter = 1e-5\n",
+        {"target.kind = \"fibre\"", "\"flat\", \"fiber\", \"sphere\"", "did you mean \"fiber\"?"});
+    expect_error("[contact]\nrupture = \"max_tensile\"\n",
+                 {"contact.rupture = \"max_tensile\"", "did you mean \"max_tension\"?"});
+    expect_error("[contact]\nfiber_radius_rule = \"crossed\"\n", {"did you mean \"cross\"?"});
+    expect_error("[solver.contact]\nmethod = \"cvode\"\n",
+                 {"solver.contact.method = \"cvode\"", "\"dopri5\", \"cvode_bdf\""});
+    expect_error(
+        "[contact]\nfirst_contact_loss = \"snapon\"\n",
+        {"contact.first_contact_loss = \"snapon\" is not an allowed value",
+         "allowed \"off\", \"snap_on\" or a number in [0, inf)", "did you mean \"snap_on\"?"});
+}
+
+TEST(SceneErrors, FarOffNamesGetNoSuggestion) {
+    const std::string m = error_of([] { parse("[impact]\nspeed_of_light = 3e8\n"); });
+    expect_contains(m, {"impact.speed_of_light = 300000000.0 is not a known key",
+                        ". Allowed in [impact]: velocity"});
+    EXPECT_EQ(m.find("did you mean"), std::string::npos) << m;
+    const std::string e = error_of([] { parse("[contact]\nnormal = \"dmt\"\n"); });
+    EXPECT_EQ(e.find("did you mean"), std::string::npos) << e;
+}
+
+TEST(SceneErrors, SuggestionWithinAThirdOfTheLength) {
+    expect_error("[contact]\nfiber_radius = \"cross\"\n", {"did you mean 'fiber_radius_rule'?"});
+}
+
+TEST(SceneErrors, UnknownTopLevelNames) {
+    expect_error("[particel]\n", {"[particel] is not a known table", "did you mean 'particle'?",
+                                  "? Allowed at the top level: [particle], [target], [contact]"});
+    expect_contains(
+        error_of([] { load_scene_string("velocity = 1.0\n" + kParticle, "scene.toml"); }),
+        {"scene.toml: velocity = 1.0 is not a known key. Allowed at the top level"});
+    expect_error("[solver.contakt]\n",
+                 {"[solver.contakt] is not a known table", "did you mean 'contact'?"});
+}
+
+TEST(SceneErrors, DampingNeedsExactlyOneKey) {
+    expect_error("[contact.damping]\n",
+                 {"scene.toml: [contact.damping] has neither restitution nor alpha",
+                  "exactly one of them is required"});
+}
+
+TEST(SceneErrors, SphereTargetNeedsDiameter) {
+    expect_error("[target]\nkind = \"sphere\"\n", {"target.diameter is missing", "\"sphere\""});
+}
+
+TEST(SceneErrors, SyntaxErrorInString) {
+    expect_contains(error_of([] { load_scene_string("a = [1,\n", "s.toml"); }),
+                    {"s.toml:", "TOML syntax error"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// Overrides
+
+TEST(SceneOverrides, ReplaceExistingValue) {
+    const Scene s = parse("[impact]\nvelocity = 2.0\n", {"impact.velocity=0.3"});
+    EXPECT_DOUBLE_EQ(s.impact.velocity, 0.3);
+    EXPECT_DOUBLE_EQ(parse("", {"impact.velocity=1e-3"}).impact.velocity, 1e-3);
+    EXPECT_DOUBLE_EQ(parse("", {"particle.density=2000"}).particle.density, 2000.0);
+}
+
+TEST(SceneOverrides, CreatesMissingTables) {
+    const Scene s = parse("", {"contact.damping.alpha=0.3", "solver.contact.max_steps=1000"});
+    ASSERT_TRUE(s.contact.damping.has_value());
+    EXPECT_DOUBLE_EQ(s.contact.damping->alpha.value_or(-1.0), 0.3);
+    EXPECT_EQ(s.solver.contact.max_steps, 1000);
+    const Scene t = parse("", {"contact.damping={ restitution = 0.9 }"});
+    EXPECT_DOUBLE_EQ(t.contact.damping->restitution.value_or(-1.0), 0.9);
+}
+
+TEST(SceneOverrides, StringsQuotedOrBare) {
+    EXPECT_EQ(parse("", {"contact.normal=hertz"}).contact.normal, NormalModel::hertz);
+    EXPECT_EQ(parse("", {"contact.normal=\"hertz\""}).contact.normal, NormalModel::hertz);
+    EXPECT_EQ(parse("", {" contact.normal = hertz "}).contact.normal, NormalModel::hertz);
+    EXPECT_EQ(parse("", {"contact.first_contact_loss=snap_on"}).contact.first_contact_loss.kind,
+              FirstContactLoss::Kind::snap_on);
+    // Text that is not one TOML value stays a string (and so fails where a number is expected).
+    expect_error("", {"--set: impact.velocity = \"fast\" has the wrong type (string)"},
+                 {"impact.velocity=fast"});
+    expect_error("", {"impact.velocity = \"1\\nx = 2\" has the wrong type"},
+                 {"impact.velocity=1\nx = 2"});
+}
+
+TEST(SceneOverrides, LaterOverrideWins) {
+    EXPECT_DOUBLE_EQ(parse("", {"impact.velocity=0.3", "impact.velocity=0.4"}).impact.velocity,
+                     0.4);
+}
+
+TEST(SceneOverrides, AppliedBeforeValidation) {
+    // The file value is out of range but replaced; the override value is validated.
+    EXPECT_DOUBLE_EQ(parse("[impact]\nvelocity = -1.0\n", {"impact.velocity=2"}).impact.velocity,
+                     2.0);
+    expect_error("", {"--set: impact.velocity = -0.5 is out of range: allowed (0, inf)"},
+                 {"impact.velocity=-0.5"});
+    expect_error("", {"--set: contact.normal = \"jrk\"", "did you mean \"jkr\"?"},
+                 {"contact.normal=jrk"});
+}
+
+TEST(SceneOverrides, Malformed) {
+    expect_error("", {"--set: override 'impact.velocity' is not of the form key=value"},
+                 {"impact.velocity"});
+    expect_error("", {"--set: override '=0.3' has an empty key"}, {"=0.3"});
+    expect_error("", {"--set: override 'impact..velocity=1' has an empty part"},
+                 {"impact..velocity=1"});
+    expect_error(
+        "", {"--set: override 'particle.diameter.x=1': particle.diameter is a key, not a table"},
+        {"particle.diameter.x=1"});
+}
+
+TEST(SceneOverrides, UnknownKeySuggests) {
+    expect_error("", {"--set: impact.velocty = 0.3 is not a known key", "did you mean 'velocity'?"},
+                 {"impact.velocty=0.3"});
+    expect_error("", {"--set: [contact.dampng] is not a known table", "did you mean 'damping'?"},
+                 {"contact.dampng.alpha=0.3"});
+    expect_error("", {"--set: [impakt] is not a known table", "did you mean 'impact'?"},
+                 {"impakt.velocity=0.3"});
+    expect_error("",
+                 {"--set: contact.damping.alpa = 0.3 is not a known key", "did you mean 'alpha'?"},
+                 {"contact.damping={ alpa = 0.3 }"});
+}
+
+TEST(SceneOverrides, OverrideIntoNonTableInFile) {
+    expect_contains(error_of([] {
+                        load_scene_string("impact = 3\n" + kParticle, "scene.toml",
+                                          {"impact.velocity=0.3"});
+                    }),
+                    {"scene.toml: impact = 3 has the wrong type (integer): expected a table"});
+}
+
+TEST(SceneOverrides, DampingBothFromFileAndOverride) {
+    expect_error(
+        "[contact.damping]\nalpha = 0.25\n",
+        {"scene.toml: [contact.damping] has both restitution = 0.9 (from --set) and alpha = 0.25",
+         "exactly one of them is allowed", "edit the file"},
+        {"contact.damping.restitution=0.9"});
+}
+
+TEST(SceneOverrides, WithFile) {
+    const Scene s =
+        load_scene_file(data_path("good_full.toml"), {"contact.normal=jkr", "target.kind=sphere"});
+    EXPECT_EQ(s.contact.normal, NormalModel::jkr);
+    EXPECT_EQ(s.target.kind, TargetKind::sphere);
+    EXPECT_DOUBLE_EQ(s.target.diameter, 20e-6);
+}
+
+}  // namespace
+}  // namespace fiberstick
