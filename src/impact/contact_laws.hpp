@@ -1,13 +1,14 @@
 #pragma once
 // Normal contact laws in normalised variables (contact.md sections 2 and 5).
 //
-// A normal impact is integrated in a "shape" variable q of the contact radius rather than in the
-// overlap: the JKR curve delta(a) has a fold at rupture (d delta / d a = 0), where the force as a
+// A normal impact is integrated in a "shape" variable q of the contact radius (q = sqrt(a/a0)
+// for JKR, q = delta^(1/4) ~ sqrt(a) for Hertz) rather than in the overlap: the JKR curve delta(a) has a fold at rupture (d delta / d a = 0), where the force as a
 // function of overlap has a square-root singularity. As functions of q, the overlap, force and
 // dashpot factor are smooth (polynomials in sqrt(q)), and with the time change dt/ds = d delta/dq
 // the equations of motion
 //     dq/ds = p,  dp/ds = g(q) (-F(q) - alpha c(q) p),  dt/ds = g(q),  g = d delta / d q
-// are smooth through the fold and through first touch. p = d delta / dt is the normal velocity.
+// are polynomial, smooth through the fold and through first touch. p = d delta / dt is the
+// normal velocity.
 #include <cmath>
 
 namespace fiberstick::jkr {
@@ -56,26 +57,33 @@ struct LawSlopes {
     double dg, dF, dc;  // derivatives with respect to q
 };
 
-// JKR in Chokshi units (length delta_C, force F_C, time t* = sqrt(m delta_C / F_C)); q = a/a0.
+// JKR in Chokshi units (length delta_C, force F_C, time t* = sqrt(m delta_C / F_C)) with
+// q = sqrt(a/a0): then delta, F, the dashpot factor and the energy are polynomials in q (no
+// square root or division in the right-hand side):
+//   delta = 6^(1/3) (2 q^4 - 4/3 q),  F = 4 q^6 - 4 q^3,  c = sqrt(2/6^(1/3)) q.
 struct JkrLaw {
+    static constexpr double c0 = 1.0491221180623076;  // sqrt(2 / 6^(1/3))
+    static double from_radius(double x) { return std::sqrt(x); }
     static LawPoint at(double q) {
-        const double s = std::sqrt(q);
-        return {jkr::cbrt6 * (4.0 * q - (2.0 / 3.0) / s), 4.0 * q * (q * q - s),
-                s * std::sqrt(2.0 / jkr::cbrt6)};
+        const double q3 = q * q * q;
+        return {jkr::cbrt6 * (8.0 * q3 - 4.0 / 3.0), 4.0 * q3 * (q3 - 1.0), c0 * q};
     }
     static LawSlopes slopes(double q) {
-        const double s = std::sqrt(q);
-        return {jkr::cbrt6 * (4.0 + 1.0 / (3.0 * q * s)), 12.0 * q * q - 6.0 * s,
-                0.5 * std::sqrt(2.0 / jkr::cbrt6) / s};
+        const double q2 = q * q;
+        return {jkr::cbrt6 * 24.0 * q2, q2 * (24.0 * q2 * q - 12.0), c0};
     }
-    static double overlap(double q) { return jkr::overlap(q); }
-    static double energy(double q) { return jkr::curve_energy(q); }
+    static double overlap(double q) { return jkr::cbrt6 * (2.0 * q * q * q * q - (4.0 / 3.0) * q); }
+    static double energy(double q) {
+        const double q2 = q * q, q4 = q2 * q2;
+        return jkr::cbrt6 * q4 * ((16.0 / 5.0) * q4 * q2 - (16.0 / 3.0) * q2 * q + 4.0 / 3.0);
+    }
 };
 
 // Hertz in impact units (length L = (m v^2 / K)^(2/5) with K = 4/3 E sqrt(R), velocity v), so
 // that delta'' = -delta^(3/2) - alpha delta^(1/4) delta' with unit approach speed.
 // q = delta^(1/4) makes everything polynomial: delta = q^4, F = q^6, c = q.
 struct HertzLaw {
+    static double from_radius(double) { return 0.0; }
     static LawPoint at(double q) {
         const double q2 = q * q;
         return {4.0 * q2 * q, q2 * q2 * q2, q};

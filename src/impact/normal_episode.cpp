@@ -22,8 +22,8 @@ double law_overlap(NormalModel law, double q) {
 
 EpisodeGeometry episode_geometry(const NormalProblem& pr) {
     if (pr.law == NormalModel::hertz) return {0.0, 0.0, 0.0, 0.0};
-    return {jkr::x_first_touch, pr.rupture_radius, JkrLaw::energy(jkr::x_first_touch),
-            JkrLaw::energy(pr.rupture_radius)};
+    const double q0 = JkrLaw::from_radius(jkr::x_first_touch), qr = JkrLaw::from_radius(pr.rupture_radius);
+    return {q0, qr, JkrLaw::energy(q0), JkrLaw::energy(qr)};
 }
 
 double start_episode(const NormalProblem& pr, NormalEpisode& out) {
@@ -59,7 +59,7 @@ void finish_episode(const NormalProblem& pr, const double* end, NormalEpisode& o
 bool settled_without_turning(const NormalProblem& pr, double q, double p, double rtol) {
     // Mechanical energy above the zero-load minimum (x = 1) within rtol of the well depth.
     if (pr.law != NormalModel::jkr || p < 0.0) return false;
-    const double well = JkrLaw::energy(pr.rupture_radius) - JkrLaw::energy(1.0);
+    const double well = JkrLaw::energy(JkrLaw::from_radius(pr.rupture_radius)) - JkrLaw::energy(1.0);
     return 0.5 * p * p + JkrLaw::energy(q) - JkrLaw::energy(1.0) <= rtol * well;
 }
 

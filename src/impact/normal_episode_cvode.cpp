@@ -59,7 +59,12 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     sys.alpha = pr.alpha;
     sys.q_rupture = geo.q_rupture;
     sundials::Cvode cv(sys, sundials::Method::bdf);
-    cv.set_tolerances(sol.rtol, sol.atol);
+    // Absolute tolerances in each component's own scale: q ~ 1, p ~ p0, t ~ 1, D ~ p0^2 / 2 (the
+    // quadratures start at 0, where a bare atol would demand an impossible absolute accuracy).
+    const double ps = std::max(1.0, p0);
+    const std::array<double, 4> atol{sol.atol, sol.atol * ps, sol.atol, sol.atol * ps * ps};
+    cv.set_tolerances(sol.rtol, atol);
+    cv.set_init_step(1e-3 / ps);
     cv.set_max_steps(-1);  // counted here instead, against solver.contact.max_steps
     const std::array<int, 2> dirs{0, -1};
     cv.set_root_directions(dirs);
