@@ -68,17 +68,23 @@ namespace {
 using Vec4 = Eigen::Matrix<double, 4, 1>;
 
 // State (q, p, t, D): shape variable, normal velocity d delta/dt, time, dashpot work.
-template <class Law>
+// Without a dashpot the damping terms are compiled out (and D stays 0).
+template <class Law, bool Damped>
 struct EpisodeRhs {
     double alpha;
     void operator()(const Vec4& y, Vec4& f) const {
         const LawPoint L = Law::at(y[0]);
         const double p = y[1];
-        const double gc = alpha * L.g * L.c;
         f[0] = p;
-        f[1] = -L.g * L.F - gc * p;
         f[2] = L.g;
-        f[3] = gc * p * p;
+        if constexpr (Damped) {
+            const double gc = alpha * L.g * L.c;
+            f[1] = -L.g * L.F - gc * p;
+            f[3] = gc * p * p;
+        } else {
+            f[1] = -L.g * L.F;
+            f[3] = 0.0;
+        }
     }
 };
 
@@ -93,7 +99,7 @@ struct EpisodeRhs {
         why, s, y[0], y[1], y[2], y[3], to_string(pr.law), pr.alpha, pr.approach_speed));
 }
 
-template <class Law>
+template <class Law, bool Damped>
 NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     const EpisodeGeometry geo = episode_geometry(pr);
     NormalEpisode out;
@@ -103,7 +109,7 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     // heuristic is misled by the quadratures t and D, which start at 0 with large slopes.)
     const double h0 = 1e-3 / std::max(1.0, p0);
     numerics::Dopri5Settings set{sol.rtol, sol.atol, sol.max_steps, h0};
-    numerics::Dopri5<4, EpisodeRhs<Law>> ode(EpisodeRhs<Law>{pr.alpha}, set);
+    numerics::Dopri5<4, EpisodeRhs<Law, Damped>> ode(EpisodeRhs<Law, Damped>{pr.alpha}, set);
     ode.init(0.0, Vec4(geo.q_start, p0, 0.0, 0.0));
     const bool adhesive = pr.law == NormalModel::jkr;
 
@@ -162,7 +168,9 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
 
 NormalEpisode integrate_normal_episode(const NormalProblem& pr, const ContactSolverSpec& sol) {
     if (sol.method == ContactMethod::cvode_bdf) return integrate_normal_episode_cvode(pr, sol);
-    return pr.law == NormalModel::jkr ? run<JkrLaw>(pr, sol) : run<HertzLaw>(pr, sol);
+    const bool damped = pr.alpha > 0.0;
+    if (pr.law == NormalModel::jkr) return damped ? run<JkrLaw, true>(pr, sol) : run<JkrLaw, false>(pr, sol);
+    return damped ? run<HertzLaw, true>(pr, sol) : run<HertzLaw, false>(pr, sol);
 }
 
 }  // namespace fiberstick::impact
