@@ -30,7 +30,6 @@ void add_scene_args(CLI::App* cmd, SceneArgs& a) {
     cmd->add_option("scene", a.file, "scene file (TOML, SI units)")->required();
     cmd->add_option("--set", a.overrides, "override a scene key, e.g. --set impact.velocity=0.3 (repeatable)")
         ->type_name("KEY=VALUE")
-        ->take_last()
         ->expected(1)
         ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
 }
