@@ -471,12 +471,23 @@ TEST(SceneOverrides, OverrideIntoNonTableInFile) {
                     {"scene.toml: impact = 3 has the wrong type (integer): expected a table"});
 }
 
-TEST(SceneOverrides, DampingBothFromFileAndOverride) {
-    expect_error(
-        "[contact.damping]\nalpha = 0.25\n",
-        {"scene.toml: [contact.damping] has both restitution = 0.9 (from --set) and alpha = 0.25",
-         "exactly one of them is allowed", "edit the file"},
-        {"contact.damping.restitution=0.9"});
+TEST(SceneOverrides, DampingOverrideReplacesTheOtherKey) {
+    // the file's alpha gives way to an overriding restitution, and vice versa
+    const Scene a = load_scene_string(kParticle + "[contact.damping]\nalpha = 0.25\n", "scene.toml",
+                                      {"contact.damping.restitution=0.9"});
+    ASSERT_TRUE(a.contact.damping);
+    EXPECT_EQ(a.contact.damping->restitution, 0.9);
+    EXPECT_FALSE(a.contact.damping->alpha);
+    const Scene b = load_scene_string(kParticle + "[contact.damping]\nrestitution = 0.5\n", "scene.toml",
+                                      {"contact.damping.alpha=0"});
+    EXPECT_EQ(b.contact.damping->alpha, 0.0);
+    EXPECT_FALSE(b.contact.damping->restitution);
+}
+
+TEST(SceneOverrides, DampingBothFromOverrides) {
+    expect_error("", {"[contact.damping] has both restitution = 0.9 (from --set) and alpha = 0.25 (from --set)",
+                      "exactly one of them is allowed"},
+                 {"contact.damping.restitution=0.9", "contact.damping.alpha=0.25"});
 }
 
 TEST(SceneOverrides, WithFile) {

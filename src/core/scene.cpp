@@ -312,6 +312,14 @@ std::vector<std::string> apply_overrides(toml::table& root,
         const std::string full = join(path, parts.back());
         if (!is_known_key(full) && !is_known_table(full))
             throw_unknown(kOverrideOrigin, path, parts.back(), value);
+        // The dashpot takes exactly one of restitution/alpha: an override of one replaces the
+        // other from the file (two overrides naming both are still an error, found later).
+        if (full == "contact.damping.restitution" || full == "contact.damping.alpha") {
+            const bool e = full == "contact.damping.restitution";
+            const std::string other = e ? "contact.damping.alpha" : "contact.damping.restitution";
+            if (std::find(applied.begin(), applied.end(), other) == applied.end())
+                table->erase(e ? "alpha" : "restitution");
+        }
         value.visit([&](auto& v) { table->insert_or_assign(parts.back(), std::move(v)); });
         applied.push_back(full);
     }
@@ -478,8 +486,7 @@ std::optional<DampingSpec> read_damping(const SceneReader& r, std::string_view s
             "them is "
             "allowed ({}){}",
             source, value_text(*e), e_from, value_text(*a), a_from, ranges,
-            mixed ? "; an override cannot remove a key from the file, so edit the file instead"
-                  : ""));
+            mixed ? "; edit the file" : ""));
     }
     if (!e && !a)
         r.fail("contact.damping",
