@@ -246,3 +246,25 @@ TEST(ContactSetup, AdhesionFreeJkrIsHertz) {
     EXPECT_TRUE(c.adhesion_free_jkr);
     EXPECT_THROW(critical_velocity(c, tight()), InputError);
 }
+
+TEST(JkrImpact, CvodeAndDopri5Agree) {
+    // two independent integrators on the same system: same outcome, e within CVODE's accuracy
+    for (double alpha : {0.0, 0.3}) {
+        NormalProblem p;
+        p.law = NormalModel::jkr;
+        p.alpha = alpha;
+        p.rupture_radius = jkr::x_fold;
+        ContactSolverSpec bdf = tight(1e-11);
+        bdf.method = ContactMethod::cvode_bdf;
+        for (double vh : {0.5, 1.0, 2.0, 5.0, 50.0}) {
+            p.approach_speed = vh;
+            const NormalEpisode a = integrate_normal_episode(p, tight(1e-11));
+            const NormalEpisode b = integrate_normal_episode(p, bdf);
+            ASSERT_EQ(a.outcome, b.outcome) << vh;
+            EXPECT_EQ(b.stats.method, ContactMethod::cvode_bdf);
+            EXPECT_NEAR(a.exit_speed / vh, b.exit_speed / vh, 1e-6) << vh;
+            EXPECT_NEAR(a.max_overlap, b.max_overlap, 1e-6 * a.max_overlap) << vh;
+            EXPECT_LE(std::abs(b.energy.residual), 1e-6 * b.energy.reference);
+        }
+    }
+}
