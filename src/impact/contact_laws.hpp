@@ -33,9 +33,6 @@ inline double curve_energy(double x) {
     const double x2 = x * x;
     return cbrt6 * ((16.0 / 5.0) * x2 * x2 * x - (16.0 / 3.0) * x2 * x * s + (4.0 / 3.0) * x2);
 }
-// Dashpot factor: eta_N delta' / F_C in normalised units, per unit alpha and velocity:
-// k_N = 4/3 E a gives sqrt(k_N delta_C / F_C) = sqrt(2x / 6^(1/3))   (contact.md section 5)
-inline double dashpot_factor(double x) { return std::sqrt(2.0 * x / cbrt6); }
 
 // Contact radius x = a/a0 on the stable branch for a normalised overlap delta/delta_C >= -1.
 // Closed form via the resolvent cubic of y^4 - (2/3) y - delta/(2 6^(1/3)) = 0 (y = sqrt x),

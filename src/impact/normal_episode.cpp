@@ -16,9 +16,6 @@ const char* to_string(Outcome o) { return o == Outcome::rebound ? "rebound" : "s
 double law_energy(NormalModel law, double q) {
     return law == NormalModel::jkr ? JkrLaw::energy(q) : HertzLaw::energy(q);
 }
-double law_overlap(NormalModel law, double q) {
-    return law == NormalModel::jkr ? JkrLaw::overlap(q) : HertzLaw::overlap(q);
-}
 
 EpisodeGeometry episode_geometry(const NormalProblem& pr) {
     if (pr.law == NormalModel::hertz) return {0.0, 0.0, 0.0, 0.0};

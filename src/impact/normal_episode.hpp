@@ -80,7 +80,6 @@ struct EpisodeGeometry {
 };
 EpisodeGeometry episode_geometry(const NormalProblem& problem);
 double law_energy(NormalModel law, double q);
-double law_overlap(NormalModel law, double q);
 
 // Shared by both integrators: the approach speed after the first-contact loss (and the ledger's
 // first entries), and the closing of the ledger from the final state (q, p, t, dashpot work).
