@@ -18,9 +18,9 @@ double law_energy(NormalModel law, double q) {
 }
 
 EpisodeGeometry episode_geometry(const NormalProblem& pr) {
-    if (pr.law == NormalModel::hertz) return {0.0, 0.0, 0.0, 0.0};
+    if (pr.law == NormalModel::hertz) return {0.0, 0.0, 0.0, 0.0, 0.0};
     const double q0 = JkrLaw::from_radius(jkr::x_first_touch), qr = JkrLaw::from_radius(pr.rupture_radius);
-    return {q0, qr, JkrLaw::energy(q0), JkrLaw::energy(qr)};
+    return {q0, qr, JkrLaw::energy(q0), JkrLaw::energy(qr), JkrLaw::energy(1.0)};
 }
 
 double start_episode(const NormalProblem& pr, NormalEpisode& out) {
@@ -32,8 +32,7 @@ double start_episode(const NormalProblem& pr, NormalEpisode& out) {
     return p0;
 }
 
-void finish_episode(const NormalProblem& pr, const double* end, NormalEpisode& out) {
-    const EpisodeGeometry geo = episode_geometry(pr);
+void finish_episode(const NormalProblem& pr, const EpisodeGeometry& geo, const double* end, NormalEpisode& out) {
     out.contact_time = end[2];
     out.energy.dashpot = end[3];
     out.energy.final_kinetic = 0.5 * end[1] * end[1];
@@ -53,11 +52,11 @@ void finish_episode(const NormalProblem& pr, const double* end, NormalEpisode& o
                                : std::max(e.initial_kinetic, geo.energy_rupture - geo.energy_start);
 }
 
-bool settled_without_turning(const NormalProblem& pr, double q, double p, double rtol) {
+bool settled_without_turning(const EpisodeGeometry& geo, double q, double p, double rtol) {
     // Mechanical energy above the zero-load minimum (x = 1) within rtol of the well depth.
-    if (pr.law != NormalModel::jkr || p < 0.0) return false;
-    const double well = JkrLaw::energy(JkrLaw::from_radius(pr.rupture_radius)) - JkrLaw::energy(1.0);
-    return 0.5 * p * p + JkrLaw::energy(q) - JkrLaw::energy(1.0) <= rtol * well;
+    if (p < 0.0) return false;
+    const double well = geo.energy_rupture - geo.energy_zero_load;
+    return 0.5 * p * p + JkrLaw::energy(q) - geo.energy_zero_load <= rtol * well;
 }
 
 namespace {
@@ -122,7 +121,7 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
             compressed = true;
         }
         if (!compressed) {
-            if (adhesive && settled_without_turning(pr, y1[0], y1[1], sol.rtol)) {
+            if (adhesive && settled_without_turning(geo, y1[0], y1[1], sol.rtol)) {
                 out.max_overlap = std::max(Law::overlap(y1[0]), Law::overlap(1.0));  // the limit of the creep
                 end = y1;
                 out.stick_reason = StickReason::settled;
@@ -151,7 +150,7 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
             }
         }
     }
-    finish_episode(pr, end.data(), out);
+    finish_episode(pr, geo, end.data(), out);
     const numerics::Dopri5Stats& s = ode.stats();
     out.stats.method = ContactMethod::dopri5;
     out.stats.steps = s.steps;

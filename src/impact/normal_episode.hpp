@@ -77,6 +77,7 @@ NormalEpisode integrate_normal_episode_cvode(const NormalProblem& problem, const
 // Start and end of the shape variable, rupture energy and the potential of a problem's law.
 struct EpisodeGeometry {
     double q_start, q_rupture, energy_start, energy_rupture;
+    double energy_zero_load;  // the bottom of the JKR well (x = 1); 0 for Hertz
 };
 EpisodeGeometry episode_geometry(const NormalProblem& problem);
 double law_energy(NormalModel law, double q);
@@ -84,8 +85,9 @@ double law_energy(NormalModel law, double q);
 // Shared by both integrators: the approach speed after the first-contact loss (and the ledger's
 // first entries), and the closing of the ledger from the final state (q, p, t, dashpot work).
 double start_episode(const NormalProblem& problem, NormalEpisode& out);
-void finish_episode(const NormalProblem& problem, const double* final_state, NormalEpisode& out);
-// True when an overdamped stick has crept to within `rtol` of rest at zero load without turning.
-bool settled_without_turning(const NormalProblem& problem, double q, double p, double rtol);
+void finish_episode(const NormalProblem& problem, const EpisodeGeometry& geo, const double* final_state,
+                    NormalEpisode& out);
+// True when an overdamped JKR stick has crept to within `rtol` of rest at zero load without turning.
+bool settled_without_turning(const EpisodeGeometry& geo, double q, double p, double rtol);
 
 }  // namespace fiberstick::impact

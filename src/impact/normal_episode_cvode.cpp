@@ -98,7 +98,7 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
             }
             continue;
         }
-        if (!compressed && adhesive && settled_without_turning(pr, y[0], y[1], sol.rtol)) {
+        if (!compressed && adhesive && settled_without_turning(geo, y[0], y[1], sol.rtol)) {
             out.max_overlap = std::max(Law::overlap(y[0]), Law::overlap(1.0));
             std::copy(y.begin(), y.end(), end.begin());
             out.stick_reason = StickReason::settled;
@@ -111,7 +111,7 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
             break;
         }
     }
-    finish_episode(pr, end.data(), out);
+    finish_episode(pr, geo, end.data(), out);
     const sundials::Stats st = cv.stats();
     out.stats.method = ContactMethod::cvode_bdf;
     out.stats.steps = st.steps;
