@@ -217,8 +217,8 @@ TEST(JkrImpact, StickIsDetectedEarlyAndExactly) {
     const ImpactResult r = resolve_normal_impact(c, 0.8 * vc.velocity, tight());
     EXPECT_EQ(r.outcome, Outcome::stick);
     EXPECT_EQ(r.stick_reason, StickReason::energy_below_rupture);
-    // at the end the mechanical energy sits just below the rupture point's
-    EXPECT_LT(r.normalised.energy_margin, 0.0);
+    // the episode ends exactly where the mechanical energy reaches the rupture point's (located event)
+    EXPECT_NEAR(r.normalised.energy_margin, 0.0, 1e-9);
     EXPECT_GT(r.max_overlap, 0.0);
     expect_ledger_closed(r);
 }

@@ -52,6 +52,10 @@ void finish_episode(const NormalProblem& pr, const EpisodeGeometry& geo, const d
                                : std::max(e.initial_kinetic, geo.energy_rupture - geo.energy_start);
 }
 
+double stick_dashpot_work(const EpisodeGeometry& geo, double p0) {
+    return 0.5 * p0 * p0 + geo.energy_start - geo.energy_rupture;
+}
+
 bool settled_without_turning(const EpisodeGeometry& geo, double q, double p, double rtol) {
     // Mechanical energy above the zero-load minimum (x = 1) within rtol of the well depth.
     if (p < 0.0) return false;
@@ -109,6 +113,10 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     ode.init(0.0, Vec4(geo.q_start, p0, 0.0, 0.0));
     const bool adhesive = pr.law == NormalModel::jkr;
 
+    // The mechanical energy is 1/2 p0^2 + U(q0) - D: it falls below the rupture point's when the
+    // dashpot work D passes d_stick, an event located like the others.
+    const double d_stick = stick_dashpot_work(geo, p0);
+    const bool energy_test = adhesive && !pr.stick_at_outward_turn;
     bool compressed = false;
     Vec4 end;
     for (;;) {
@@ -117,8 +125,14 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
         const Vec4& y0 = ode.y_prev();
         const Vec4& y1 = ode.y();
         if (!compressed && y0[1] > 0.0 && y1[1] <= 0.0) {
-            out.max_overlap = Law::overlap(ode.locate(1, 0.0).y[0]);
+            const auto turn = ode.locate(1, 0.0);
+            out.max_overlap = Law::overlap(turn.y[0]);
             compressed = true;
+            if (energy_test && turn.y[3] >= d_stick) {  // already below the rupture energy at the turn
+                end = turn.y;
+                out.stick_reason = StickReason::energy_below_rupture;
+                break;
+            }
         }
         if (!compressed) {
             if (adhesive && settled_without_turning(geo, y1[0], y1[1], sol.rtol)) {
@@ -141,13 +155,10 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
                 out.stick_reason = StickReason::outward_turn;
                 break;
             }
-        } else {
-            const double mech = 0.5 * y1[1] * y1[1] + Law::energy(y1[0]);
-            if (mech < geo.energy_rupture) {
-                end = y1;
-                out.stick_reason = StickReason::energy_below_rupture;
-                break;
-            }
+        } else if (y0[3] < d_stick && y1[3] >= d_stick) {
+            end = ode.locate(3, d_stick).y;
+            out.stick_reason = StickReason::energy_below_rupture;
+            break;
         }
     }
     finish_episode(pr, geo, end.data(), out);

@@ -87,6 +87,8 @@ double law_energy(NormalModel law, double q);
 double start_episode(const NormalProblem& problem, NormalEpisode& out);
 void finish_episode(const NormalProblem& problem, const EpisodeGeometry& geo, const double* final_state,
                     NormalEpisode& out);
+// The dashpot work after which the particle can no longer reach rupture (a stick is certain).
+double stick_dashpot_work(const EpisodeGeometry& geo, double p0);
 // True when an overdamped JKR stick has crept to within `rtol` of rest at zero load without turning.
 bool settled_without_turning(const EpisodeGeometry& geo, double q, double p, double rtol);
 

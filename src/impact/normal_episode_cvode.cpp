@@ -19,7 +19,7 @@ namespace {
 
 template <class Law>
 struct EpisodeSystem final : sundials::OdeSystem {
-    double alpha = 0.0, q_rupture = 0.0;
+    double alpha = 0.0, q_rupture = 0.0, d_stick = 0.0;
     std::size_t size() const override { return 4; }
     void rhs(double, const double* y, double* f) override {
         const LawPoint L = Law::at(y[0]);
@@ -42,10 +42,11 @@ struct EpisodeSystem final : sundials::OdeSystem {
         J[1 + 1 * 4] = -gc;
         J[3 + 1 * 4] = 2.0 * gc * p;
     }
-    std::size_t root_count() const override { return 2; }
+    std::size_t root_count() const override { return 3; }
     void roots(double, const double* y, double* g) override {
         g[0] = y[1];              // turning points
         g[1] = y[0] - q_rupture;  // rupture (downward)
+        g[2] = y[3] - d_stick;    // the dashpot work after which a stick is certain (upward)
     }
 };
 
@@ -58,6 +59,7 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     EpisodeSystem<Law> sys;
     sys.alpha = pr.alpha;
     sys.q_rupture = geo.q_rupture;
+    sys.d_stick = stick_dashpot_work(geo, p0);
     sundials::Cvode cv(sys, sundials::Method::bdf);
     // Absolute tolerances in each component's own scale: q ~ 1, p ~ p0, t ~ 1, D ~ p0^2 / 2 (the
     // quadratures start at 0, where a bare atol would demand an impossible absolute accuracy).
@@ -66,13 +68,14 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     cv.set_tolerances(sol.rtol, atol);
     cv.set_init_step(1e-3 / ps);
     cv.set_max_steps(-1);  // counted here instead, against solver.contact.max_steps
-    const std::array<int, 2> dirs{0, -1};
+    const std::array<int, 3> dirs{0, -1, +1};
     cv.set_root_directions(dirs);
     cv.set_no_inactive_root_warn();
     const std::array<double, 4> y0{geo.q_start, p0, 0.0, 0.0};
     cv.reinit(0.0, y0);
 
     const bool adhesive = pr.law == NormalModel::jkr;
+    const bool energy_test = adhesive && !pr.stick_at_outward_turn;
     bool compressed = false;
     std::array<double, 4> end{};
     for (;;) {
@@ -87,6 +90,15 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
             if (r.roots[0] < 0 && !compressed) {
                 out.max_overlap = Law::overlap(y[0]);
                 compressed = true;
+                if (energy_test && y[3] >= sys.d_stick) {  // already below the rupture energy at the turn
+                    std::copy(y.begin(), y.end(), end.begin());
+                    out.stick_reason = StickReason::energy_below_rupture;
+                    break;
+                }
+            } else if (r.roots[2] > 0 && compressed && energy_test) {
+                std::copy(y.begin(), y.end(), end.begin());
+                out.stick_reason = StickReason::energy_below_rupture;
+                break;
             } else if (r.roots[1] < 0 && compressed) {
                 std::copy(y.begin(), y.end(), end.begin());
                 out.outcome = Outcome::rebound;
@@ -102,12 +114,6 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
             out.max_overlap = std::max(Law::overlap(y[0]), Law::overlap(1.0));
             std::copy(y.begin(), y.end(), end.begin());
             out.stick_reason = StickReason::settled;
-            break;
-        }
-        if (compressed && adhesive && !pr.stick_at_outward_turn &&
-            0.5 * y[1] * y[1] + Law::energy(y[0]) < geo.energy_rupture) {
-            std::copy(y.begin(), y.end(), end.begin());
-            out.stick_reason = StickReason::energy_below_rupture;
             break;
         }
     }
