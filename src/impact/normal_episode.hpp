@@ -74,6 +74,11 @@ NormalEpisode integrate_normal_episode(const NormalProblem& problem, const Conta
 // The same with CVODE BDF (analytic Jacobian, root-finding); used by the above for method cvode_bdf.
 NormalEpisode integrate_normal_episode_cvode(const NormalProblem& problem, const ContactSolverSpec& solver);
 
+// The critical approach speed (normalised) of a JKR problem: the root of the episode's energy
+// margin, by TOMS 748 to relative tolerance `rtol` (the episodes run at 1% of it).
+double critical_approach_speed(NormalProblem problem, const ContactSolverSpec& solver, double rtol,
+                               int* episodes = nullptr);
+
 // Start and end of the shape variable, rupture energy and the potential of a problem's law.
 struct EpisodeGeometry {
     double q_start, q_rupture, energy_start, energy_rupture;
