@@ -18,6 +18,7 @@ add_library(fiberstick_impact
   impact/normal_episode.cpp
   impact/normal_episode_cvode.cpp
   impact/critical_velocity.cpp
+  impact/impact_map.cpp
   impact/verlet_contact.cpp)
 target_include_directories(fiberstick_impact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fiberstick_impact PUBLIC fiberstick_core fiberstick_numerics Eigen3::Eigen Boost::boost PRIVATE fmt::fmt)

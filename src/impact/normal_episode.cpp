@@ -57,8 +57,8 @@ double stick_dashpot_work(const EpisodeGeometry& geo, double p0) {
 }
 
 bool settled_without_turning(const EpisodeGeometry& geo, double q, double p, double rtol) {
-    // Mechanical energy above the zero-load minimum (x = 1) within rtol of the well depth.
-    if (p < 0.0) return false;
+    // Mechanical energy above the zero-load minimum (x = 1) within rtol of the well depth (the
+    // velocity may have rounded to either sign by then).
     const double well = geo.energy_rupture - geo.energy_zero_load;
     return 0.5 * p * p + JkrLaw::energy(q) - geo.energy_zero_load <= rtol * well;
 }
@@ -134,15 +134,15 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
                 break;
             }
         }
-        if (!compressed) {
-            if (adhesive && settled_without_turning(geo, y1[0], y1[1], sol.rtol)) {
-                out.max_overlap = std::max(Law::overlap(y1[0]), Law::overlap(1.0));  // the limit of the creep
-                end = y1;
-                out.stick_reason = StickReason::settled;
-                break;
-            }
-            continue;
+        // Overdamped: crept to rest at zero load (before any turn, or after the first one
+        // without turning back outward).
+        if (adhesive && settled_without_turning(geo, y1[0], y1[1], sol.rtol)) {
+            if (!compressed) out.max_overlap = std::max(Law::overlap(y1[0]), Law::overlap(1.0));  // the creep's limit
+            end = y1;
+            out.stick_reason = StickReason::settled;
+            break;
         }
+        if (!compressed) continue;
         if (y0[0] > geo.q_rupture && y1[0] <= geo.q_rupture) {
             end = ode.locate(0, geo.q_rupture).y;
             out.outcome = Outcome::rebound;

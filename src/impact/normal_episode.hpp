@@ -15,7 +15,7 @@ enum class StickReason {
     none,
     energy_below_rupture,  // mechanical energy below the rupture point's; the dashpot only removes energy
     outward_turn,          // the particle turned back before reaching rupture (same criterion, found later)
-    settled,               // overdamped: crept to the zero-load equilibrium without a turning point
+    settled,               // overdamped: crept to rest at the zero-load equilibrium
 };
 
 struct NormalProblem {
@@ -94,7 +94,7 @@ void finish_episode(const NormalProblem& problem, const EpisodeGeometry& geo, co
                     NormalEpisode& out);
 // The dashpot work after which the particle can no longer reach rupture (a stick is certain).
 double stick_dashpot_work(const EpisodeGeometry& geo, double p0);
-// True when an overdamped JKR stick has crept to within `rtol` of rest at zero load without turning.
+// True when an overdamped JKR stick has crept to within `rtol` of rest at zero load.
 bool settled_without_turning(const EpisodeGeometry& geo, double q, double p, double rtol);
 
 }  // namespace fiberstick::impact

@@ -110,8 +110,8 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
             }
             continue;
         }
-        if (!compressed && adhesive && settled_without_turning(geo, y[0], y[1], sol.rtol)) {
-            out.max_overlap = std::max(Law::overlap(y[0]), Law::overlap(1.0));
+        if (adhesive && settled_without_turning(geo, y[0], y[1], sol.rtol)) {
+            if (!compressed) out.max_overlap = std::max(Law::overlap(y[0]), Law::overlap(1.0));
             std::copy(y.begin(), y.end(), end.begin());
             out.stick_reason = StickReason::settled;
             break;
