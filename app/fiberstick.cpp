@@ -3,15 +3,18 @@
 #include "core/errors.hpp"
 #include "core/scene.hpp"
 #include "fiberstick_version.hpp"
+#include "impact/impact_map.hpp"
 #include "impact/single_impact.hpp"
 #include "report.hpp"
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <memory>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -36,11 +39,29 @@ void add_scene_args(CLI::App* cmd, SceneArgs& a) {
 
 void print_json(const json& j) { std::cout << j.dump(2) << '\n'; }
 
+// The impact maps, when the scene's impact.mode uses them: loaded from the cache directory or
+// built there once (progress on stderr).
+std::unique_ptr<impact::MapStore> maps_for(const Scene& scene) {
+    if (scene.impact.mode == ImpactMode::integrate) return nullptr;
+    auto store = std::make_unique<impact::MapStore>(impact::MapStore::default_directory());
+    store->set_progress([last = -1](int done, int total) mutable {
+        const int pct = 100 * done / std::max(total, 1);
+        if (pct / 10 != last / 10) {
+            std::cerr << fmt::format("fiberstick: building the impact map (once; cached in {}): {}%\n",
+                                     impact::MapStore::default_directory().string(), pct);
+            last = pct;
+        }
+    });
+    return store;
+}
+
 int cmd_impact(const SceneArgs& a, bool as_json) {
     const Scene scene = load_scene_file(a.file, a.overrides);
     const impact::ContactSetup setup = impact::make_contact_setup(scene);
     const ContactSolverSpec& sol = scene.solver.contact;
-    const impact::ImpactResult r = impact::resolve_normal_impact(setup, scene.impact.velocity, sol);
+    const auto maps = maps_for(scene);
+    const impact::ImpactResult r =
+        impact::resolve_normal_impact(setup, scene.impact.velocity, sol, scene.impact.mode, maps.get());
     if (as_json) {
         json j = app::to_json(r, setup, sol);
         j["scene"] = scene.source;
@@ -88,13 +109,14 @@ int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, co
     const Scene scene = load_scene_file(a.file, a.overrides);
     const impact::ContactSetup setup = impact::make_contact_setup(scene);
     const ContactSolverSpec& sol = scene.solver.contact;
+    const auto maps = maps_for(scene);
 
     std::ofstream csv;
     if (!csv_path.empty()) {
         csv.open(csv_path);
         if (!csv) throw InputError(fmt::format("restitution: cannot write --csv file '{}'", csv_path));
         csv << "velocity,outcome,restitution,contact_time,max_overlap,initial_kinetic,first_contact,dashpot,"
-               "rupture,stored_in_contact,final_kinetic,residual\n";
+               "rupture,stored_in_contact,final_kinetic,residual,path,error_restitution\n";
     }
     std::cout << fmt::format("fiberstick restitution: {}\n", scene.source) << app::readable_setup(setup);
     if (setup.law == NormalModel::jkr) {
@@ -108,7 +130,7 @@ int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, co
         const double v = points == 1 ? vmin : vmin * std::pow(vmax / vmin, double(i) / (points - 1));
         impact::ImpactResult r;
         try {
-            r = impact::resolve_normal_impact(setup, v, sol);
+            r = impact::resolve_normal_impact(setup, v, sol, scene.impact.mode, maps.get());
         } catch (const NumericalError& e) {
             throw NumericalError(fmt::format("at velocity {:.9g} m/s (rows before it are written): {}", v, e.what()));
         }
@@ -117,10 +139,10 @@ int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, co
                                  impact::to_string(r.outcome), r.restitution, r.contact_time, r.max_overlap,
                                  e.residual / e.reference);
         if (csv) {
-            csv << fmt::format("{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n",
+            csv << fmt::format("{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{},{:.3g}\n",
                                v, impact::to_string(r.outcome), r.restitution, r.contact_time, r.max_overlap,
                                e.initial_kinetic, e.first_contact, e.dashpot, e.rupture, e.stored_in_contact,
-                               e.final_kinetic, e.residual);
+                               e.final_kinetic, e.residual, impact::to_string(r.path), r.error.restitution);
             csv.flush();
         }
     }

@@ -68,6 +68,14 @@ json to_json(const impact::ImpactResult& r, const impact::ContactSetup& c, const
                    {"jacobian_evals", s.jacobian_evals},
                    {"root_evals", s.root_evals},
                    {"nonlinear_iterations", s.nonlinear_iterations}};
+    j["path"] = impact::to_string(r.path);
+    json eb = {{"kind", r.error.certified ? "certified by the impact map's off-grid checks"
+                                          : "estimated from the energy residual"},
+               {"restitution", r.error.restitution},
+               {"exact_restitution", r.error.exact_restitution}};
+    if (r.error.contact_time) eb["contact_time_relative"] = *r.error.contact_time;
+    if (r.error.max_overlap) eb["max_overlap_relative"] = *r.error.max_overlap;
+    j["error_bound"] = eb;
     j["models"] = models_json(c, solver);
     return j;
 }
@@ -108,8 +116,15 @@ std::string readable(const impact::ImpactResult& r, const impact::ContactSetup& 
         "+ stored in contact {:.6e} + final kinetic {:.6e} + residual {:.2e} ({:.1e} relative)\n",
         e.initial_kinetic, e.first_contact, e.dashpot, e.rupture, e.stored_in_contact, e.final_kinetic,
         e.residual, e.reference > 0 ? e.residual / e.reference : 0.0);
-    out += fmt::format("solver: {} rtol {:g}, {} steps ({} rejected), {} rhs evaluations, {} event iterations\n",
-                       to_string(s.method), solver.rtol, s.steps, s.rejected_steps, s.rhs_evals, s.event_iterations);
+    if (r.path == impact::ImpactPath::map)
+        out += fmt::format("path: impact map, certified error of e {:.2e}{}, contact time {:.1e}, max overlap {:.1e} (relative)\n",
+                           r.error.restitution, r.error.exact_restitution ? " (closed form)" : "",
+                           r.error.contact_time.value_or(0.0), r.error.max_overlap.value_or(0.0));
+    else
+        out += fmt::format("path: integrated by {} rtol {:g}, {} steps ({} rejected), {} rhs evaluations, {} event "
+                           "iterations; error of e about {:.1e} (from the energy residual)\n",
+                           to_string(s.method), solver.rtol, s.steps, s.rejected_steps, s.rhs_evals,
+                           s.event_iterations, r.error.restitution);
     out += readable_models(c, solver);
     return out;
 }

@@ -268,3 +268,23 @@ TEST(JkrImpact, CvodeAndDopri5Agree) {
         }
     }
 }
+
+TEST(JkrImpact, GrazingRuptureInsideOneStepIsNotMissed) {
+    // Just above v_c the particle dips below the rupture point and would turn back within one
+    // step: both step ends lie on the contact side. The outcome must still switch exactly at v_c.
+    for (RuptureRule rule : {RuptureRule::max_tension, RuptureRule::critical_overlap})
+        for (double alpha : {0.0489, 0.7}) {
+            NormalProblem p;
+            p.law = NormalModel::jkr;
+            p.alpha = alpha;
+            p.rupture_radius = rupture_radius(rule);
+            const ContactSolverSpec sol = tight(1e-11);
+            const double vc = critical_approach_speed(p, sol, 1e-11);
+            for (double f = -1e-5; f <= 1e-5; f += 1e-7) {
+                p.approach_speed = vc * (1.0 + f);
+                const NormalEpisode e = integrate_normal_episode(p, sol);
+                if (std::abs(f) < 1e-9) continue;
+                EXPECT_EQ(e.outcome, f < 0 ? Outcome::stick : Outcome::rebound) << to_string(rule) << " " << alpha << " " << f;
+            }
+        }
+}

@@ -91,6 +91,7 @@ TEST(Scene, GoodFullFileParsesEveryKey) {
     EXPECT_DOUBLE_EQ(s.contact.damping->restitution.value_or(-1.0), 0.7);
     EXPECT_FALSE(s.contact.damping->alpha.has_value());
     EXPECT_DOUBLE_EQ(s.impact.velocity, 0.25);
+    EXPECT_EQ(s.impact.mode, ImpactMode::automatic);
     EXPECT_EQ(s.solver.contact.method, ContactMethod::cvode_bdf);
     EXPECT_DOUBLE_EQ(s.solver.contact.rtol, 1e-9);
     EXPECT_DOUBLE_EQ(s.solver.contact.atol, 1e-11);
@@ -112,6 +113,7 @@ TEST(Scene, DefaultsForOptionalTablesAndKeys) {
     EXPECT_EQ(s.contact.fiber_radius_rule, FiberRadiusRule::cross);
     EXPECT_FALSE(s.contact.damping.has_value());
     EXPECT_DOUBLE_EQ(s.impact.velocity, 1.0);
+    EXPECT_EQ(s.impact.mode, ImpactMode::integrate);
     EXPECT_EQ(s.solver.contact.method, ContactMethod::dopri5);
     EXPECT_DOUBLE_EQ(s.solver.contact.rtol, defaults.solver.contact.rtol);
     EXPECT_DOUBLE_EQ(s.solver.contact.atol, defaults.solver.contact.atol);

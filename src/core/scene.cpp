@@ -63,6 +63,7 @@ constexpr std::string_view kKeys[] = {
     "contact.damping.restitution",
     "contact.damping.alpha",
     "impact.velocity",
+    "impact.mode",
     "solver.contact.method",
     "solver.contact.rtol",
     "solver.contact.atol",
@@ -87,6 +88,8 @@ constexpr Choice<FiberRadiusRule> kFiberRadiusRules[] = {{"cross", FiberRadiusRu
                                                          {"flat", FiberRadiusRule::flat}};
 constexpr Choice<ContactMethod> kContactMethods[] = {{"dopri5", ContactMethod::dopri5},
                                                      {"cvode_bdf", ContactMethod::cvode_bdf}};
+constexpr Choice<ImpactMode> kImpactModes[] = {
+    {"integrate", ImpactMode::integrate}, {"map", ImpactMode::map}, {"auto", ImpactMode::automatic}};
 constexpr Choice<FirstContactLoss::Kind> kLossKinds[] = {
     {"off", FirstContactLoss::Kind::off}, {"snap_on", FirstContactLoss::Kind::snap_on}};
 
@@ -530,6 +533,7 @@ Scene build_scene(const SceneReader& r, std::string source) {
     s.contact.damping = read_damping(r, s.source);
 
     s.impact.velocity = r.number("impact.velocity", kPositive, s.impact.velocity);
+    s.impact.mode = r.choice("impact.mode", kImpactModes, s.impact.mode);
 
     auto& sc = s.solver.contact;
     sc.method = r.choice("solver.contact.method", kContactMethods, sc.method);
@@ -575,5 +579,6 @@ const char* to_string(NormalModel v) { return name_of<NormalModel>(kNormalModels
 const char* to_string(RuptureRule v) { return name_of<RuptureRule>(kRuptureRules, v); }
 const char* to_string(FiberRadiusRule v) { return name_of<FiberRadiusRule>(kFiberRadiusRules, v); }
 const char* to_string(ContactMethod v) { return name_of<ContactMethod>(kContactMethods, v); }
+const char* to_string(ImpactMode v) { return name_of<ImpactMode>(kImpactModes, v); }
 
 }  // namespace fiberstick

@@ -51,8 +51,13 @@ struct ContactSpec {
     std::optional<DampingSpec> damping;  // absent table = no damping
 };
 
+// How a contact episode is resolved: always integrated; from the universal impact map (an
+// error outside its range); or the map where its certified error is within solver.contact.rtol.
+enum class ImpactMode { integrate, map, automatic };
+
 struct ImpactSpec {
     double velocity = 1.0;  // approach speed, m/s
+    ImpactMode mode = ImpactMode::integrate;
 };
 
 enum class ContactMethod { dopri5, cvode_bdf };
@@ -91,5 +96,6 @@ const char* to_string(NormalModel);
 const char* to_string(RuptureRule);
 const char* to_string(FiberRadiusRule);
 const char* to_string(ContactMethod);
+const char* to_string(ImpactMode);  // "integrate", "map", "auto"
 
 }  // namespace fiberstick

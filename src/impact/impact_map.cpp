@@ -66,6 +66,34 @@ double alpha_node(double alpha, const MapGrid& g) {
     return std::acos(std::clamp(1.0 - 2.0 * alpha / g.alpha_max, -1.0, 1.0)) / std::numbers::pi * (g.alpha_points - 1);
 }
 
+// Stick axis: u = ln(1 + p0) - ln(1 - p0/p_c), from 0 (p0 = 0) to u_max(p_c) = ln(1 + p_c) + L.
+// ln(1 + p0) resolves the absolute scale of p0 (the overlap grows like a Hertz impact's), the
+// second term the logarithmic divergence of the contact time at p_c; rows are uniform in u/u_max.
+double stick_u(double p0, double pc) { return std::log1p(p0) - std::log1p(-std::min(p0 / pc, 1.0 - 1e-300)); }
+double stick_u_max(double pc, const MapGrid& g) { return std::log1p(pc) + g.u_max; }
+double stick_p0(double u, double pc) {  // inverse of stick_u by bisection (build time only)
+    double lo = 0.0, hi = pc;
+    for (int k = 0; k < 200 && hi - lo > 1e-15 * pc; ++k) {
+        const double mid = 0.5 * (lo + hi);
+        (stick_u(mid, pc) < u ? lo : hi) = mid;
+    }
+    return 0.5 * (lo + hi);
+}
+
+// A certificate measured at one point per cell could sit where the interpolation error happens
+// to cross zero: take the largest of the cell and its neighbours, doubled, plus a floor.
+std::vector<float> dilate(const std::vector<double>& measured, int rows, int cols, double floor) {
+    std::vector<float> out(measured.size());
+    for (int i = 0; i < rows; ++i)
+        for (int j = 0; j < cols; ++j) {
+            double m = 0.0;
+            for (int a = std::max(0, i - 1); a <= std::min(rows - 1, i + 1); ++a)
+                for (int b = std::max(0, j - 1); b <= std::min(cols - 1, j + 1); ++b) m = std::max(m, measured[a * cols + b]);
+            out[i * cols + j] = static_cast<float>(2.0 * m + floor);
+        }
+    return out;
+}
+
 double pull_off_work(RuptureRule rule) {
     const double q0 = JkrLaw::from_radius(jkr::x_first_touch), qr = JkrLaw::from_radius(rupture_radius(rule));
     return JkrLaw::energy(qr) - JkrLaw::energy(q0);
@@ -88,8 +116,6 @@ ContactSolverSpec reference_solver(double rtol) {
     return s;
 }
 
-// Safety on a certificate measured at one point per cell, plus the reference's own accuracy.
-float certify(double measured, double floor) { return static_cast<float>(2.0 * measured + floor); }
 
 std::uint64_t fnv1a(const void* data, std::size_t n, std::uint64_t h = 1469598103934665603ull) {
     const auto* p = static_cast<const unsigned char*>(data);
@@ -123,7 +149,7 @@ JkrImpactMap JkrImpactMap::build(RuptureRule rule, const MapGrid& g, const std::
     m.rule_ = rule;
     m.grid_ = g;
     const int na = g.alpha_points, nw = g.rebound_points, nu = g.stick_points;
-    const double dw = (g.w_max - g.w_min) / (nw - 1), du = g.u_max / (nu - 1);
+    const double dw = (g.w_max - g.w_min) / (nw - 1);
     const ContactSolverSpec ref = reference_solver(g.reference_rtol);
     const double pc0 = std::sqrt(2.0 * pull_off_work(rule));
     const int total = 2 * (na * (nw + nu)) + 2 * na;
@@ -158,7 +184,7 @@ JkrImpactMap JkrImpactMap::build(RuptureRule rule, const MapGrid& g, const std::
             m.rb_M_[k] = e.max_overlap;
         }
         for (int j = 0; j < nu; ++j) {
-            const double p0 = pc * -std::expm1(-j * du);
+            const double p0 = stick_p0(stick_u_max(pc, g) * j / (nu - 1), pc);
             const NormalEpisode e = integrate_normal_episode(jkr_problem(rule, alpha, p0), ref);
             if (e.outcome != Outcome::stick)
                 throw NumericalError(fmt::format("impact map: expected a stick at alpha {} p0 {:.17g} (p_c {:.17g})", alpha, p0, pc));
@@ -170,20 +196,22 @@ JkrImpactMap JkrImpactMap::build(RuptureRule rule, const MapGrid& g, const std::
         tick(nw + nu);
     }
 
-    // Certificates: direct integration at every cell's centre (off the grid in both axes).
-    std::vector<double> pc_mid(na - 1);
-    m.pc_err_.resize(na - 1);
+    // Certificates: direct integration at every cell's centre (off the grid in both axes),
+    // spread to the neighbouring cells (dilate) so that a centre sitting on a zero of the
+    // interpolation error does not certify its cell too optimistically.
+    std::vector<double> pc_mid(na - 1), pc_meas(na - 1);
     for (int i = 0; i + 1 < na; ++i) {
         const double alpha = alpha_at(i + 0.5, g);
         pc_mid[i] = pc_exact(alpha);
-        m.pc_err_[i] = certify(std::abs(m.critical_speed(alpha) / pc_mid[i] - 1.0), 1e-12);  // relative
+        pc_meas[i] = std::abs(m.critical_speed(alpha) / pc_mid[i] - 1.0);  // relative
     }
+    m.pc_err_ = dilate(pc_meas, na - 1, 1, 1e-12);
     tick(na);
-    m.rb_err_e_.assign(static_cast<std::size_t>(na - 1) * (nw - 1), 0.0f);
-    m.rb_err_T_ = m.rb_err_M_ = m.rb_err_e_;
-    m.st_err_T_.assign(static_cast<std::size_t>(na - 1) * (nu - 1), 0.0f);
-    m.st_err_M_ = m.st_err_T_;
-    const double ref_floor = 100.0 * g.reference_rtol;
+    const std::size_t nrc = static_cast<std::size_t>(na - 1) * (nw - 1), nsc = static_cast<std::size_t>(na - 1) * (nu - 1);
+    std::vector<double> rb_e(nrc), rb_T(nrc), rb_M(nrc), st_T(nsc), st_M(nsc);
+    // lookups below read the certificate arrays: size them now, fill them after
+    m.rb_err_e_.assign(nrc, 0.0f), m.rb_err_T_ = m.rb_err_M_ = m.rb_err_e_;
+    m.st_err_T_.assign(nsc, 0.0f), m.st_err_M_ = m.st_err_T_;
     for (int i = 0; i + 1 < na; ++i) {
         const double alpha = alpha_at(i + 0.5, g), pc = pc_mid[i];
         for (int j = 0; j + 1 < nw; ++j) {
@@ -193,21 +221,27 @@ JkrImpactMap JkrImpactMap::build(RuptureRule rule, const MapGrid& g, const std::
             const std::size_t k = static_cast<std::size_t>(i) * (nw - 1) + j;
             const bool same = a && a->outcome == e.outcome;
             // a wrong outcome (p_c's own error, next to the threshold) errs by the whole exit speed
-            m.rb_err_e_[k] = certify(std::abs((same ? a->exit_speed : 0.0) - e.exit_speed) / p0, ref_floor);
-            m.rb_err_T_[k] = same ? certify(std::abs(a->contact_time / e.contact_time - 1.0), ref_floor) : 1.0f;
-            m.rb_err_M_[k] = same ? certify(std::abs(a->max_overlap / e.max_overlap - 1.0), ref_floor) : 1.0f;
+            rb_e[k] = std::abs((same ? a->exit_speed : 0.0) - e.exit_speed) / p0;
+            rb_T[k] = same ? std::abs(a->contact_time / e.contact_time - 1.0) : 1.0;
+            rb_M[k] = same ? std::abs(a->max_overlap / e.max_overlap - 1.0) : 1.0;
         }
         for (int j = 0; j + 1 < nu; ++j) {
-            const double p0 = pc * -std::expm1(-(j + 0.5) * du);
+            const double p0 = stick_p0(stick_u_max(pc, g) * (j + 0.5) / (nu - 1), pc);
             const NormalEpisode e = integrate_normal_episode(jkr_problem(rule, alpha, p0), ref);
             const std::optional<MapAnswer> a = m.lookup(alpha, p0, p0);
             const std::size_t k = static_cast<std::size_t>(i) * (nu - 1) + j;
             const bool same = a && a->outcome == e.outcome;
-            m.st_err_T_[k] = same ? certify(std::abs(a->contact_time / e.contact_time - 1.0), ref_floor) : 1.0f;
-            m.st_err_M_[k] = same ? certify(std::abs(a->max_overlap / e.max_overlap - 1.0), ref_floor) : 1.0f;
+            st_T[k] = same ? std::abs(a->contact_time / e.contact_time - 1.0) : 1.0;
+            st_M[k] = same ? std::abs(a->max_overlap / e.max_overlap - 1.0) : 1.0;
         }
         tick(nw + nu);
     }
+    const double ref_floor = 100.0 * g.reference_rtol;
+    m.rb_err_e_ = dilate(rb_e, na - 1, nw - 1, ref_floor);
+    m.rb_err_T_ = dilate(rb_T, na - 1, nw - 1, ref_floor);
+    m.rb_err_M_ = dilate(rb_M, na - 1, nw - 1, ref_floor);
+    m.st_err_T_ = dilate(st_T, na - 1, nu - 1, ref_floor);
+    m.st_err_M_ = dilate(st_M, na - 1, nu - 1, ref_floor);
     m.build_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return m;
 }
@@ -245,9 +279,8 @@ std::optional<MapAnswer> JkrImpactMap::lookup(double alpha, double p0, double v)
         a.error_contact_time = rb_err_T_[cell];
         a.error_max_overlap = rb_err_M_[cell];
     } else {
-        const double du = g.u_max / (nu - 1);
-        const double u = p0 < pc ? -std::log1p(-p0 / pc) : g.u_max;
-        const double ub = std::min(u, g.u_max) / du;
+        const double u_max = stick_u_max(pc, g);
+        const double ub = std::min(p0 < pc ? stick_u(p0, pc) : u_max, u_max) / u_max * (nu - 1);
         const Stencil cb = stencil(ub, nu);
         const std::size_t cell = static_cast<std::size_t>(ia) * (nu - 1) + cell_of(ub, nu);
         a.outcome = Outcome::stick;
@@ -379,15 +412,18 @@ HertzImpactMap HertzImpactMap::build(double alpha_max, int points, double rtol) 
         m.T_[i] = e.contact_time, m.M_[i] = e.max_overlap;
         m.e_error_ = std::max(m.e_error_, std::abs(e.exit_speed - hertz_restitution(i * da)));
     }
-    m.err_T_.resize(points - 1), m.err_M_.resize(points - 1);
+    m.err_T_.assign(points - 1, 0.0f), m.err_M_.assign(points - 1, 0.0f);  // read by lookup below
+    std::vector<double> mT(points - 1), mM(points - 1);
     for (int i = 0; i + 1 < points; ++i) {
         const double alpha = (i + 0.5) * da;
         const NormalEpisode e = run(alpha);
         const MapAnswer a = *m.lookup(alpha);
-        m.err_T_[i] = certify(std::abs(a.contact_time / e.contact_time - 1.0), 100 * rtol);
-        m.err_M_[i] = certify(std::abs(a.max_overlap / e.max_overlap - 1.0), 100 * rtol);
+        mT[i] = std::abs(a.contact_time / e.contact_time - 1.0);
+        mM[i] = std::abs(a.max_overlap / e.max_overlap - 1.0);
         m.e_error_ = std::max(m.e_error_, std::abs(e.exit_speed - hertz_restitution(alpha)));
     }
+    m.err_T_ = dilate(mT, points - 1, 1, 100 * rtol);
+    m.err_M_ = dilate(mM, points - 1, 1, 100 * rtol);
     m.e_error_ = 2.0 * m.e_error_ + 100 * rtol;
     return m;
 }

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 namespace fiberstick::impact {
 
@@ -148,10 +149,22 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
             out.outcome = Outcome::rebound;
             break;
         }
+        // An outward turn inside the step: q was smallest there. Below q_rupture means the
+        // contact broke before turning (a grazing rupture, both step ends above q_rupture).
+        const bool turned = y0[1] < 0.0 && y1[1] >= 0.0;
+        std::optional<typename decltype(ode)::Located> turn;
+        if (turned) {
+            turn = ode.locate(1, 0.0);
+            if (turn->y[0] <= geo.q_rupture) {
+                end = ode.locate(0, geo.q_rupture, (turn->s - ode.s_prev()) / ode.last_step()).y;
+                out.outcome = Outcome::rebound;
+                break;
+            }
+        }
         if (!adhesive) continue;
         if (pr.stick_at_outward_turn) {
-            if (y0[1] < 0.0 && y1[1] >= 0.0) {
-                end = ode.locate(1, 0.0).y;
+            if (turned) {
+                end = turn->y;
                 out.stick_reason = StickReason::outward_turn;
                 break;
             }

@@ -103,6 +103,13 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
                 std::copy(y.begin(), y.end(), end.begin());
                 out.outcome = Outcome::rebound;
                 break;
+            } else if (r.roots[0] > 0 && compressed && y[0] <= geo.q_rupture) {
+                // both crossings of q_rupture fell inside one step: CVODE's root finding only
+                // sees sign changes at step ends (the dopri5 path locates this case)
+                throw NumericalError(fmt::format(
+                    "contact integrator (cvode_bdf): a grazing rupture inside one step at s = {:.10g} "
+                    "(q = {:.10g} < q_rupture = {:.10g} at the outward turn); use solver.contact.method = \"dopri5\"",
+                    cv.t(), y[0], geo.q_rupture));
             } else if (r.roots[0] > 0 && compressed && adhesive && pr.stick_at_outward_turn) {
                 std::copy(y.begin(), y.end(), end.begin());
                 out.stick_reason = StickReason::outward_turn;

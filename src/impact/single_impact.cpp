@@ -2,9 +2,11 @@
 
 #include "core/errors.hpp"
 #include "impact/contact_laws.hpp"
+#include "impact/impact_map.hpp"
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace fiberstick::impact {
@@ -35,22 +37,103 @@ NormalProblem make_normal_problem(const ContactSetup& c, double velocity, Proble
     return pr;
 }
 
-ImpactResult resolve_normal_impact(const ContactSetup& c, double velocity, const ContactSolverSpec& solver) {
+const char* to_string(ImpactPath p) { return p == ImpactPath::map ? "map" : "integrate"; }
+
+namespace {
+
+// Dimensional result from a normalised episode.
+ImpactResult to_si(const NormalEpisode& n, const NormalProblem& pr, const ProblemUnits& u, double velocity) {
     ImpactResult r;
-    const NormalProblem pr = make_normal_problem(c, velocity, &r.units);
-    r.normalised = integrate_normal_episode(pr, solver);
-    const NormalEpisode& n = r.normalised;
+    r.units = u;
+    r.normalised = n;
     r.outcome = n.outcome;
     r.stick_reason = n.stick_reason;
     r.approach_velocity = velocity;
-    r.exit_velocity = n.outcome == Outcome::rebound ? n.exit_speed * r.units.velocity : 0.0;
+    r.exit_velocity = n.outcome == Outcome::rebound ? n.exit_speed * u.velocity : 0.0;
     r.restitution = n.outcome == Outcome::rebound ? n.exit_speed / pr.approach_speed : 0.0;
-    r.contact_time = n.contact_time * r.units.time;
-    r.max_overlap = n.max_overlap * r.units.length;
-    const double E = r.units.energy;
+    r.contact_time = n.contact_time * u.time;
+    r.max_overlap = n.max_overlap * u.length;
+    const double E = u.energy;
     r.energy = {n.energy.initial_kinetic * E, n.energy.first_contact * E, n.energy.dashpot * E,
                 n.energy.rupture * E,         n.energy.stored_in_contact * E, n.energy.final_kinetic * E,
                 n.energy.residual * E,        n.energy.reference * E};
+    return r;
+}
+
+// The map's answer as an episode. Its ledger closes by construction: rebound dashpot work comes
+// from the energy balance; a stick's remaining mechanical energy is reported as stored.
+NormalEpisode from_map(const MapAnswer& a, const NormalProblem& pr) {
+    NormalEpisode n;
+    const double p0 = start_episode(pr, n);
+    const EpisodeGeometry geo = episode_geometry(pr);
+    n.outcome = a.outcome;
+    n.stick_reason = a.outcome == Outcome::stick ? StickReason::energy_below_rupture : StickReason::none;
+    n.exit_speed = a.exit_speed;
+    n.contact_time = a.contact_time;
+    n.max_overlap = a.max_overlap;
+    n.energy.dashpot = a.dashpot;
+    if (a.outcome == Outcome::rebound) {
+        n.energy.rupture = geo.energy_rupture - geo.energy_start;
+        n.energy.final_kinetic = 0.5 * a.exit_speed * a.exit_speed;
+        n.energy.dashpot = 0.5 * p0 * p0 - n.energy.rupture - n.energy.final_kinetic;
+        n.energy_margin = n.energy.final_kinetic;
+    } else {
+        n.energy.stored_in_contact = 0.5 * p0 * p0 - a.dashpot;
+    }
+    const EnergyLedger& e = n.energy;
+    n.energy.residual = e.initial_kinetic - e.first_contact - e.dashpot - e.rupture - e.stored_in_contact - e.final_kinetic;
+    n.energy.reference = a.outcome == Outcome::rebound ? e.initial_kinetic
+                                                       : std::max(e.initial_kinetic, geo.energy_rupture - geo.energy_start);
+    return n;
+}
+
+ErrorBound integration_estimate(const ImpactResult& r) {
+    // e^2 = KE_out / KE_in, so an energy error dE moves e by dE / (2 KE_in e)
+    ErrorBound b;
+    if (r.outcome == Outcome::rebound && r.restitution > 0.0)
+        b.restitution = std::abs(r.energy.residual) / (2.0 * r.energy.initial_kinetic * r.restitution);
+    return b;
+}
+
+}  // namespace
+
+ImpactResult resolve_normal_impact(const ContactSetup& c, double velocity, const ContactSolverSpec& solver) {
+    ProblemUnits u{};
+    const NormalProblem pr = make_normal_problem(c, velocity, &u);
+    ImpactResult r = to_si(integrate_normal_episode(pr, solver), pr, u, velocity);
+    r.error = integration_estimate(r);
+    return r;
+}
+
+ImpactResult resolve_normal_impact(const ContactSetup& c, double velocity, const ContactSolverSpec& solver,
+                                   ImpactMode mode, MapStore* maps) {
+    if (mode == ImpactMode::integrate) return resolve_normal_impact(c, velocity, solver);
+    if (!maps) throw InputError("impact.mode = \"map\" or \"auto\" needs the impact maps (internal: no map store)");
+    ProblemUnits u{};
+    const NormalProblem pr = make_normal_problem(c, velocity, &u);
+    std::optional<MapAnswer> a;
+    if (pr.law == NormalModel::jkr) {
+        NormalEpisode tmp;
+        const double p0 = start_episode(pr, tmp);
+        a = maps->jkr(c.rupture).lookup(pr.alpha, p0, pr.approach_speed);
+    } else {
+        a = maps->hertz().lookup(pr.alpha);
+    }
+    const bool within = a && a->error_restitution <= solver.rtol && a->error_contact_time <= solver.rtol &&
+                        a->error_max_overlap <= solver.rtol;
+    if (mode == ImpactMode::map && !a)
+        throw InputError(fmt::format(
+            "impact.mode = \"map\": this impact is outside the impact map (alpha = {:.6g}, allowed [0, 2]; "
+            "approach speed {:.6g} v*, allowed up to about 1e6 v_c); use impact.mode = \"auto\" or \"integrate\"",
+            pr.alpha, pr.approach_speed));
+    if (mode == ImpactMode::automatic && !within) return resolve_normal_impact(c, velocity, solver);
+    ImpactResult r = to_si(from_map(*a, pr), pr, u, velocity);
+    r.path = ImpactPath::map;
+    r.error.certified = true;
+    r.error.restitution = a->error_restitution;
+    r.error.contact_time = a->error_contact_time;
+    r.error.max_overlap = a->error_max_overlap;
+    r.error.exact_restitution = a->exact_restitution;
     return r;
 }
 

@@ -5,6 +5,7 @@
 #include "impact/contact_setup.hpp"
 #include "impact/normal_episode.hpp"
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,21 @@ namespace fiberstick::impact {
 // (set by the approach speed) for Hertz.
 struct ProblemUnits {
     double length, time, velocity, energy;
+};
+
+class MapStore;
+
+enum class ImpactPath { integrate, map };
+const char* to_string(ImpactPath);
+
+// The error of a result: certified by the map's off-grid checks (map path), or estimated a
+// posteriori from the energy residual (integrate path: restitution only).
+struct ErrorBound {
+    bool certified = false;
+    double restitution = 0.0;                 // absolute, on e
+    std::optional<double> contact_time;       // relative
+    std::optional<double> max_overlap;        // relative
+    bool exact_restitution = false;           // a closed form produced e
 };
 
 struct ImpactResult {
@@ -27,11 +43,18 @@ struct ImpactResult {
     EnergyLedger energy;             // J
     NormalEpisode normalised;        // the episode in its own units, with solver statistics
     ProblemUnits units{};
+    ImpactPath path = ImpactPath::integrate;
+    ErrorBound error;
 };
 
 NormalProblem make_normal_problem(const ContactSetup& setup, double velocity, ProblemUnits* units = nullptr);
 
+// Integrates the episode.
 ImpactResult resolve_normal_impact(const ContactSetup& setup, double velocity, const ContactSolverSpec& solver);
+// By mode: integrate; map (InputError outside the map's range); automatic (the map where all of
+// its certified errors are within solver.rtol, else integrate). `maps` is needed unless integrate.
+ImpactResult resolve_normal_impact(const ContactSetup& setup, double velocity, const ContactSolverSpec& solver,
+                                   ImpactMode mode, MapStore* maps);
 
 // Model pieces and choices in use, each with its literature source (printed with every result).
 struct ModelReference {

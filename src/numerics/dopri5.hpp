@@ -100,10 +100,12 @@ public:
         Vec y;
         Vec f;
     };
-    Located locate(int i, double level) {
-        const double g0 = y_prev_[i] - level, g1 = y_[i] - level;
-        // Hermite cubic guess for theta in [0, 1], by safeguarded Newton.
-        double lo = 0.0, hi = 1.0, th = g0 / (g0 - g1);
+    // `theta_hi` < 1 restricts the search to the first part of the step (for a level crossed
+    // twice within one step: the caller brackets the first crossing, g(theta_hi) on the far side).
+    Located locate(int i, double level, double theta_hi = 1.0) {
+        const double g0 = y_prev_[i] - level, g1 = hermite(i, theta_hi) - level;
+        // Hermite cubic guess for theta in [0, theta_hi], by safeguarded Newton.
+        double lo = 0.0, hi = theta_hi, th = theta_hi * g0 / (g0 - g1);
         for (int k = 0; k < 30; ++k) {
             const double v = hermite(i, th) - level;
             if ((v > 0) == (g0 > 0)) lo = th; else hi = th;
@@ -133,6 +135,8 @@ public:
     }
 
     double s() const { return s_; }
+    double s_prev() const { return s_prev_; }
+    double last_step() const { return h_prev_; }
     const Vec& y() const { return y_; }
     const Vec& f() const { return f_; }
     const Vec& y_prev() const { return y_prev_; }
