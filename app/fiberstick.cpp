@@ -5,6 +5,7 @@
 #include "fiberstick_version.hpp"
 #include "impact/impact_map.hpp"
 #include "impact/single_impact.hpp"
+#include "bench.hpp"
 #include "report.hpp"
 
 #include <CLI/CLI.hpp>
@@ -180,6 +181,17 @@ int main(int argc, char** argv) {
     rest_cmd->add_option("--points", points, "number of speeds (log spaced)")->required();
     rest_cmd->add_option("--csv", csv_path, "also write the curve to this CSV file");
 
+    CLI::App* bench_cmd = app.add_subcommand("bench", "benchmarks that print work-precision figures");
+    bench_cmd->require_subcommand(1);
+    app::BenchOptions bench_opt;
+    CLI::App* bench_impact_cmd = bench_cmd->add_subcommand(
+        "impact", "work-precision table of the normal-impact paths (integrators, map, fixed-step Verlet)");
+    bench_impact_cmd->add_flag("--json", bench_opt.json, "print the table as JSON");
+    bench_impact_cmd->add_option("--csv", bench_opt.csv, "also write the table to this CSV file");
+    bench_impact_cmd->add_option("--min-time", bench_opt.min_seconds, "seconds of timing per method and impact")
+        ->capture_default_str()
+        ->check(CLI::Range(1e-4, 10.0));
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -190,6 +202,7 @@ int main(int argc, char** argv) {
         if (*impact_cmd) return cmd_impact(impact_args, impact_json);
         if (*vcrit_cmd) return cmd_vcrit(vcrit_args, vcrit_json, vcrit_tol);
         if (*rest_cmd) return cmd_restitution(rest_args, vmin, vmax, points, csv_path);
+        if (*bench_impact_cmd) return app::bench_impact(bench_opt);
     } catch (const InputError& e) {
         std::cerr << "fiberstick: error: " << e.what() << '\n';
         return 2;

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
 namespace fiberstick::impact {
 
@@ -59,7 +60,9 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     EpisodeSystem<Law> sys;
     sys.alpha = pr.alpha;
     sys.q_rupture = geo.q_rupture;
-    sys.d_stick = stick_dashpot_work(geo, p0);
+    // the stick-energy root only where it ends the episode (elsewhere it could sit on zero)
+    sys.d_stick = pr.law == NormalModel::jkr && !pr.stick_at_outward_turn ? stick_dashpot_work(geo, p0)
+                                                                           : std::numeric_limits<double>::max();
     sundials::Cvode cv(sys, sundials::Method::bdf);
     // Absolute tolerances in each component's own scale: q ~ 1, p ~ p0, t ~ 1, D ~ p0^2 / 2 (the
     // quadratures start at 0, where a bare atol would demand an impossible absolute accuracy).

@@ -1,0 +1,15 @@
+#pragma once
+// `fiberstick bench impact`: the work-precision table of the normal-impact paths.
+#include <string>
+
+namespace fiberstick::app {
+
+struct BenchOptions {
+    bool json = false;
+    std::string csv;          // also write the table here
+    double min_seconds = 0.02;  // timing per (method, impact), repeated until this long
+};
+
+int bench_impact(const BenchOptions& options);
+
+}  // namespace fiberstick::app
