@@ -2,8 +2,10 @@
 #include "core/scene.hpp"
 
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <initializer_list>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -498,6 +500,473 @@ TEST(SceneOverrides, WithFile) {
     EXPECT_EQ(s.contact.normal, NormalModel::jkr);
     EXPECT_EQ(s.target.kind, TargetKind::sphere);
     EXPECT_DOUBLE_EQ(s.target.diameter, 20e-6);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Flight scenes: [fiber], [flow], [injection], [solver.flight]
+
+const std::string kFiber = "[fiber]\ndiameter = 20e-6\n";
+
+// A fresh directory under the system temp directory, removed (with its contents) at the end.
+class TempDir {
+public:
+    TempDir() {
+        std::random_device rd;
+        path_ = std::filesystem::temp_directory_path() /
+                ("fiberstick_test_scene_" + std::to_string(rd()) + "_" + std::to_string(rd()));
+        std::filesystem::create_directories(path_);
+    }
+    ~TempDir() {
+        std::error_code ec;
+        std::filesystem::remove_all(path_, ec);
+    }
+    TempDir(const TempDir&) = delete;
+    TempDir& operator=(const TempDir&) = delete;
+    const std::filesystem::path& path() const { return path_; }
+    // Writes `text` to the file `name` inside the directory; returns its path.
+    std::filesystem::path write(const std::string& name, const std::string& text) const {
+        const std::filesystem::path p = path_ / name;
+        std::filesystem::create_directories(p.parent_path());
+        std::ofstream(p) << text;
+        return p;
+    }
+
+private:
+    std::filesystem::path path_;
+};
+
+// Changes the current directory for the lifetime of the object.
+class ChangeDirectory {
+public:
+    explicit ChangeDirectory(const std::filesystem::path& to)
+        : old_(std::filesystem::current_path()) {
+        std::filesystem::current_path(to);
+    }
+    ~ChangeDirectory() {
+        std::error_code ec;
+        std::filesystem::current_path(old_, ec);
+    }
+    ChangeDirectory(const ChangeDirectory&) = delete;
+    ChangeDirectory& operator=(const ChangeDirectory&) = delete;
+
+private:
+    std::filesystem::path old_;
+};
+
+const std::string kField = "x,y,ux,uy\n0,0,1,0\n";
+
+TEST(SceneFlight, GoodFlightFileParsesEveryKey) {
+    const std::string path = data_path("good_flight.toml");
+    const Scene s = load_scene_file(path);
+    EXPECT_EQ(s.source, path);
+    ASSERT_TRUE(s.fiber.has_value());
+    EXPECT_DOUBLE_EQ(s.fiber->diameter, 20e-6);
+    EXPECT_DOUBLE_EQ(s.fiber->material.youngs_modulus, 7.0e10);
+    EXPECT_DOUBLE_EQ(s.fiber->material.poisson_ratio, 0.22);
+    EXPECT_DOUBLE_EQ(s.fiber->material.surface_energy, 0.03);
+    EXPECT_DOUBLE_EQ(s.fiber->length, 2e-4);
+    EXPECT_EQ(s.target.kind, TargetKind::fiber);
+    EXPECT_DOUBLE_EQ(s.target.diameter, 20e-6);
+    EXPECT_DOUBLE_EQ(s.target.material.youngs_modulus, 7.0e10);
+    EXPECT_DOUBLE_EQ(s.target.material.poisson_ratio, 0.22);
+    EXPECT_DOUBLE_EQ(s.target.material.surface_energy, 0.03);
+    ASSERT_TRUE(s.flow.has_value());
+    EXPECT_EQ(s.flow->model, FlowModel::happel);
+    EXPECT_DOUBLE_EQ(s.flow->velocity, 0.5);
+    EXPECT_DOUBLE_EQ(s.flow->solidity, 0.1);
+    EXPECT_DOUBLE_EQ(s.flow->viscosity, 1.8e-5);
+    EXPECT_DOUBLE_EQ(s.flow->gas_density, 1.18);
+    EXPECT_DOUBLE_EQ(s.flow->mean_free_path, 6.8e-8);
+    EXPECT_EQ(s.flow->drag, DragLaw::schiller_naumann);
+    ASSERT_TRUE(s.flow->gravity.has_value());
+    EXPECT_EQ(*s.flow->gravity, (std::array<double, 3>{0.0, 0.0, -9.81}));
+    EXPECT_EQ(s.flow->file, "");
+    EXPECT_EQ(s.flow->stokes_length, StokesLength::radius);
+    EXPECT_EQ(s.injection.count, 250);
+    EXPECT_EQ(s.injection.seed, 42u);
+    ASSERT_TRUE(s.injection.window.has_value());
+    EXPECT_DOUBLE_EQ(*s.injection.window, 3e-5);
+    EXPECT_DOUBLE_EQ(s.solver.flight.rtol, 1e-7);
+    EXPECT_DOUBLE_EQ(s.solver.flight.atol, 1e-9);
+    EXPECT_EQ(s.solver.flight.max_steps, 20000);
+    // the contact tables still apply
+    EXPECT_EQ(s.contact.normal, NormalModel::hertz);
+    EXPECT_DOUBLE_EQ(s.solver.contact.rtol, 1e-9);
+}
+
+TEST(SceneFlight, NoFlightTablesLeavesDefaults) {
+    const Scene s = load_scene_string(kParticle, "<string>");
+    const Scene defaults;
+    EXPECT_FALSE(s.fiber.has_value());
+    EXPECT_FALSE(s.flow.has_value());
+    EXPECT_EQ(s.injection.count, defaults.injection.count);
+    EXPECT_EQ(s.injection.seed, defaults.injection.seed);
+    EXPECT_FALSE(s.injection.window.has_value());
+    EXPECT_DOUBLE_EQ(s.solver.flight.rtol, defaults.solver.flight.rtol);
+    EXPECT_DOUBLE_EQ(s.solver.flight.atol, defaults.solver.flight.atol);
+    EXPECT_EQ(s.solver.flight.max_steps, defaults.solver.flight.max_steps);
+}
+
+TEST(SceneFlight, DefaultsOfFlightKeys) {
+    const Scene s = parse(kFiber + "[flow]\n[injection]\n[solver.flight]\n");
+    const FlowSpec d;
+    ASSERT_TRUE(s.fiber.has_value());
+    EXPECT_DOUBLE_EQ(s.fiber->length, 0.0);  // 0 = "40 particle diameters", decided later
+    ASSERT_TRUE(s.flow.has_value());
+    EXPECT_EQ(s.flow->model, FlowModel::kuwabara);
+    EXPECT_DOUBLE_EQ(s.flow->velocity, d.velocity);
+    EXPECT_DOUBLE_EQ(s.flow->solidity, d.solidity);
+    EXPECT_DOUBLE_EQ(s.flow->viscosity, d.viscosity);
+    EXPECT_DOUBLE_EQ(s.flow->gas_density, d.gas_density);
+    EXPECT_DOUBLE_EQ(s.flow->mean_free_path, d.mean_free_path);
+    EXPECT_EQ(s.flow->drag, DragLaw::stokes);
+    ASSERT_TRUE(s.flow->gravity.has_value());
+    EXPECT_EQ(*s.flow->gravity, (std::array<double, 3>{0.0, -9.81, 0.0}));
+    EXPECT_EQ(s.flow->file, "");
+    EXPECT_EQ(s.flow->stokes_length, StokesLength::diameter);
+    EXPECT_EQ(s.injection.count, 1000);
+    EXPECT_EQ(s.injection.seed, 1u);
+    EXPECT_FALSE(s.injection.window.has_value());
+    EXPECT_DOUBLE_EQ(s.solver.flight.rtol, 1e-8);
+    EXPECT_DOUBLE_EQ(s.solver.flight.atol, 1e-10);
+    EXPECT_EQ(s.solver.flight.max_steps, 1000000);
+}
+
+TEST(SceneFlight, FiberWithoutFlowIsAllowed) {
+    const Scene s = parse(kFiber);
+    EXPECT_TRUE(s.fiber.has_value());
+    EXPECT_FALSE(s.flow.has_value());
+}
+
+TEST(SceneFlight, FiberSetsTheTarget) {
+    const Scene s = parse("[fiber]\ndiameter = 3e-5\nyoungs_modulus = 7e10\npoisson_ratio = 0.2\n"
+                          "surface_energy = 0.01\n");
+    EXPECT_EQ(s.target.kind, TargetKind::fiber);
+    EXPECT_DOUBLE_EQ(s.target.diameter, 3e-5);
+    EXPECT_DOUBLE_EQ(s.target.material.youngs_modulus, 7e10);
+    EXPECT_DOUBLE_EQ(s.target.material.poisson_ratio, 0.2);
+    EXPECT_DOUBLE_EQ(s.target.material.surface_energy, 0.01);
+}
+
+TEST(SceneFlight, FiberMaterialDefaultsToParticleKeyByKey) {
+    const Scene s = parse("[fiber]\ndiameter = 3e-5\npoisson_ratio = 0.2\n");
+    ASSERT_TRUE(s.fiber.has_value());
+    EXPECT_DOUBLE_EQ(s.fiber->material.poisson_ratio, 0.2);
+    EXPECT_DOUBLE_EQ(s.fiber->material.youngs_modulus, 3.0e9);
+    EXPECT_DOUBLE_EQ(s.fiber->material.surface_energy, 0.05);
+    EXPECT_DOUBLE_EQ(s.target.material.poisson_ratio, 0.2);
+    EXPECT_DOUBLE_EQ(s.target.material.youngs_modulus, 3.0e9);
+    EXPECT_DOUBLE_EQ(s.target.material.surface_energy, 0.05);
+}
+
+TEST(SceneFlight, FiberNeedsDiameter) {
+    expect_error("[fiber]\nlength = 1e-4\n",
+                 {"scene.toml: fiber.diameter is missing: it is required when [fiber] is present, "
+                  "allowed (0, inf)"});
+}
+
+TEST(SceneFlight, FlowWithoutFiber) {
+    expect_error("[flow]\nvelocity = 1.0\n",
+                 {"scene.toml: [flow] needs a [fiber] table (the fiber's diameter sets the flow)"});
+    expect_file_error("bad_flight_flow_without_fiber.toml", {"[flow] needs a [fiber] table"});
+    expect_error("", {"--set: [flow] needs a [fiber] table"}, {"flow.velocity=0.5"});
+}
+
+TEST(SceneFlight, FiberAndTargetBothDefineTheTarget) {
+    const std::string message =
+        "[fiber] and [target] both define the target: use [fiber] for flight scenes, [target] for "
+        "single impacts";
+    expect_error(kFiber + "[target]\nkind = \"fiber\"\ndiameter = 2e-5\n",
+                 {"scene.toml: " + message});
+    expect_error(kFiber + "[target]\n", {"scene.toml: " + message});  // even an empty [target]
+    expect_file_error("bad_flight_fiber_and_target.toml", {message});
+    expect_error(kFiber, {"--set: " + message}, {"target.kind=sphere"});
+}
+
+TEST(SceneFlight, Gravity) {
+    const Scene off = parse(kFiber + "[flow]\ngravity = false\n");
+    EXPECT_FALSE(off.flow->gravity.has_value());
+    const Scene on = parse(kFiber + "[flow]\ngravity = [1, 2.5, -9.81]\n");
+    ASSERT_TRUE(on.flow->gravity.has_value());
+    EXPECT_EQ(*on.flow->gravity, (std::array<double, 3>{1.0, 2.5, -9.81}));
+    expect_error(kFiber + "[flow]\ngravity = true\n",
+                 {"scene.toml: flow.gravity = true is not allowed: use an array of 3 numbers "
+                  "(m/s^2)",
+                  "or false for no gravity"});
+    expect_error(kFiber + "[flow]\ngravity = [0.0, -9.81]\n",
+                 {"scene.toml: flow.gravity = ", "has 2 elements: expected an array of 3 numbers"});
+    expect_error(kFiber + "[flow]\ngravity = [-9.81]\n", {"has 1 element: expected"});
+    expect_error(kFiber + "[flow]\ngravity = [0.0, 0.0, 0.0, 1.0]\n", {"has 4 elements"});
+    expect_error(kFiber + "[flow]\ngravity = []\n", {"has 0 elements"});
+    expect_error(kFiber + "[flow]\ngravity = -9.81\n",
+                 {"flow.gravity = -9.81 has the wrong type (floating-point): expected an array of "
+                  "3 numbers"});
+    expect_error(kFiber + "[flow]\ngravity = \"down\"\n",
+                 {"flow.gravity = \"down\" has the wrong type (string)"});
+    expect_error(kFiber + "[flow]\ngravity = [0.0, \"g\", 0.0]\n",
+                 {"flow.gravity[1] = \"g\" has the wrong type (string): expected a number in "
+                  "(-inf, inf)"});
+    expect_error(kFiber + "[flow]\ngravity = [0.0, -inf, 0.0]\n",
+                 {"flow.gravity[1] = -inf is out of range: allowed (-inf, inf)"});
+    expect_error(kFiber + "[flow]\ngravity = [nan, 0.0, 0.0]\n",
+                 {"flow.gravity[0] = nan is out of range"});
+}
+
+TEST(SceneFlight, Window) {
+    EXPECT_FALSE(parse("[injection]\nwindow = \"auto\"\n").injection.window.has_value());
+    EXPECT_DOUBLE_EQ(parse("[injection]\nwindow = 2e-5\n").injection.window.value_or(-1), 2e-5);
+    EXPECT_DOUBLE_EQ(parse("[injection]\nwindow = 1\n").injection.window.value_or(-1), 1.0);
+    expect_error("[injection]\nwindow = \"wide\"\n",
+                 {"scene.toml: injection.window = \"wide\" is not an allowed value: allowed "
+                  "\"auto\" or a number in (0, inf)"});
+    expect_error("[injection]\nwindow = \"atuo\"\n", {"did you mean \"auto\"?"});
+    expect_error("[injection]\nwindow = 0\n",
+                 {"injection.window = 0 is out of range: allowed (0, inf)"});
+    expect_error("[injection]\nwindow = inf\n", {"injection.window = inf is out of range"});
+    expect_error("[injection]\nwindow = true\n",
+                 {"injection.window = true has the wrong type (boolean): expected \"auto\" or a "
+                  "number in (0, inf)"});
+}
+
+TEST(SceneFlight, GridRequiresFile) {
+    expect_error(kFiber + "[flow]\nmodel = \"grid\"\n",
+                 {"scene.toml: flow.file is missing: it is required for flow.model = \"grid\""});
+    expect_file_error("bad_flight_grid_no_file.toml", {"flow.file is missing"});
+    // other models do not need one
+    EXPECT_EQ(parse(kFiber + "[flow]\nmodel = \"lamb\"\n").flow->file, "");
+}
+
+TEST(SceneFlight, GridFileMustExist) {
+    const std::string path = data_path("bad_flight_grid_missing_file.toml");
+    const std::string expected =
+        (std::filesystem::path(path).parent_path() / "no_such_field.csv").string();
+    expect_file_error("bad_flight_grid_missing_file.toml",
+                      {"flow.file = \"no_such_field.csv\" does not exist (looked for \"" +
+                       expected + "\")"});
+    const TempDir dir;
+    expect_error(kFiber + "[flow]\nmodel = \"grid\"\nfile = \"" + dir.path().string() + "\"\n",
+                 {"is a directory"});
+    expect_error(kFiber + "[flow]\nmodel = \"grid\"\nfile = \"\"\n",
+                 {"flow.file = \"\" is empty"});
+    expect_error(kFiber + "[flow]\nmodel = \"grid\"\nfile = 3\n",
+                 {"flow.file = 3 has the wrong type (integer): expected a string"});
+}
+
+TEST(SceneFlight, GridFileRelativeToSceneDirectory) {
+    const TempDir dir;
+    const auto field = dir.write("fields/field.csv", kField);
+    const auto scene = dir.write("scenes/grid.toml",
+                                 kParticle + kFiber + "[flow]\nmodel = \"grid\"\nfile = \"../fields/field.csv\"\n");
+    const Scene s = load_scene_file(scene.string());
+    ASSERT_TRUE(s.flow.has_value());
+    EXPECT_EQ(s.flow->model, FlowModel::grid);
+    EXPECT_EQ(s.flow->file, (scene.parent_path() / "../fields/field.csv").string());
+    EXPECT_TRUE(std::filesystem::equivalent(s.flow->file, field));
+    // relative to the scene, not to the current directory
+    const ChangeDirectory cd(dir.path() / "fields");
+    const auto beside = dir.write("scenes/beside.toml",
+                                  kParticle + kFiber + "[flow]\nmodel = \"grid\"\nfile = \"field.csv\"\n");
+    expect_contains(error_of([&] { load_scene_file(beside.string()); }),
+                    {"flow.file = \"field.csv\" does not exist",
+                     (beside.parent_path() / "field.csv").string()});
+}
+
+TEST(SceneFlight, GridFileAbsoluteOrFromStringRelativeToCurrentDirectory) {
+    const TempDir dir;
+    const auto field = dir.write("field.csv", kField);
+    EXPECT_EQ(parse(kFiber + "[flow]\nmodel = \"grid\"\nfile = \"" + field.string() + "\"\n")
+                  .flow->file,
+              field.string());
+    const ChangeDirectory cd(dir.path());
+    EXPECT_EQ(parse(kFiber + "[flow]\nmodel = \"grid\"\nfile = \"field.csv\"\n").flow->file,
+              "field.csv");
+    // a file given with another model is still checked (and kept)
+    EXPECT_EQ(parse(kFiber + "[flow]\nmodel = \"uniform\"\nfile = \"field.csv\"\n").flow->file,
+              "field.csv");
+    expect_error(kFiber + "[flow]\nmodel = \"uniform\"\nfile = \"other.csv\"\n",
+                 {"flow.file = \"other.csv\" does not exist"});
+}
+
+TEST(SceneFlight, RangesOfEveryNewNumericKey) {
+    const std::string flow = kFiber + "[flow]\n";
+    expect_error(flow + "solidity = 0\n",
+                 {"scene.toml: flow.solidity = 0 is out of range: allowed (0, 0.5)"});
+    expect_error(flow + "solidity = 0.5\n",
+                 {"flow.solidity = 0.5 is out of range: allowed (0, 0.5)"});
+    expect_error(flow + "velocity = 0.0\n",
+                 {"flow.velocity = 0.0 is out of range: allowed (0, inf)"});
+    expect_error(flow + "velocity = nan\n", {"flow.velocity = nan is out of range"});
+    expect_error(flow + "velocity = inf\n", {"flow.velocity = inf is out of range"});
+    expect_error(flow + "viscosity = -1e-5\n",
+                 {"flow.viscosity = -1e-05 is out of range: allowed (0, inf)"});
+    expect_error(flow + "gas_density = 0\n",
+                 {"flow.gas_density = 0 is out of range: allowed (0, inf)"});
+    expect_error(flow + "mean_free_path = -1e-9\n",
+                 {"flow.mean_free_path = -1e-09 is out of range: allowed [0, inf)"});
+    expect_error("[fiber]\ndiameter = 0\n",
+                 {"fiber.diameter = 0 is out of range: allowed (0, inf)"});
+    expect_error(kFiber + "length = 0\n", {"fiber.length = 0 is out of range: allowed (0, inf)"});
+    expect_error(kFiber + "poisson_ratio = 0.5\n",
+                 {"fiber.poisson_ratio = 0.5 is out of range: allowed [0, 0.5)"});
+    expect_error(kFiber + "youngs_modulus = 0\n",
+                 {"fiber.youngs_modulus = 0 is out of range: allowed (0, inf)"});
+    expect_error(kFiber + "surface_energy = -0.1\n",
+                 {"fiber.surface_energy = -0.1 is out of range: allowed [0, inf)"});
+    expect_error("[injection]\ncount = 0\n",
+                 {"injection.count = 0 is out of range: allowed [1, 1000000000]"});
+    expect_error("[injection]\ncount = 1000000001\n",
+                 {"injection.count = 1000000001 is out of range: allowed [1, 1000000000]"});
+    expect_error("[injection]\nseed = -1\n",
+                 {"injection.seed = -1 is out of range: allowed [0, inf)"});
+    expect_error("[solver.flight]\nrtol = 1e-15\n",
+                 {"solver.flight.rtol = 1e-15 is out of range: allowed [1e-14, 0.01]"});
+    expect_error("[solver.flight]\nrtol = 0.1\n",
+                 {"solver.flight.rtol = 0.1 is out of range: allowed [1e-14, 0.01]"});
+    expect_error("[solver.flight]\natol = 0.0\n",
+                 {"solver.flight.atol = 0.0 is out of range: allowed (0, 0.01]"});
+    expect_error("[solver.flight]\nmax_steps = 9\n",
+                 {"solver.flight.max_steps = 9 is out of range: allowed [10, inf)"});
+}
+
+TEST(SceneFlight, BoundaryValuesAccepted) {
+    const Scene s = parse(kFiber +
+                          "[flow]\nmean_free_path = 0\nsolidity = 0.4999\n"
+                          "[injection]\ncount = 1000000000\nseed = 0\n"
+                          "[solver.flight]\nrtol = 1e-14\natol = 1e-2\nmax_steps = 10\n");
+    EXPECT_DOUBLE_EQ(s.flow->mean_free_path, 0.0);
+    EXPECT_DOUBLE_EQ(s.flow->solidity, 0.4999);
+    EXPECT_EQ(s.injection.count, 1000000000);
+    EXPECT_EQ(s.injection.seed, 0u);
+    EXPECT_DOUBLE_EQ(s.solver.flight.rtol, 1e-14);
+    EXPECT_DOUBLE_EQ(s.solver.flight.atol, 1e-2);
+    EXPECT_EQ(s.solver.flight.max_steps, 10);
+    EXPECT_EQ(parse("[injection]\ncount = 1\nseed = 9223372036854775807\n").injection.seed,
+              9223372036854775807u);
+}
+
+TEST(SceneFlight, WrongTypes) {
+    expect_error("[injection]\ncount = 1e3\n",
+                 {"injection.count = 1000.0 has the wrong type (floating-point): expected an "
+                  "integer in [1, 1000000000]"});
+    expect_error("[injection]\nseed = \"one\"\n",
+                 {"injection.seed = \"one\" has the wrong type (string)"});
+    expect_error(kFiber + "[flow]\nmodel = 2\n",
+                 {"flow.model = 2 has the wrong type (integer): expected a string, allowed "
+                  "\"uniform\", \"potential\", \"kuwabara\", \"happel\", \"lamb\", \"grid\""});
+    expect_error(kFiber + "[flow]\nvelocity = \"fast\"\n",
+                 {"flow.velocity = \"fast\" has the wrong type (string): expected a number in "
+                  "(0, inf)"});
+    expect_contains(error_of([] { load_scene_string("fiber = 3\n" + kParticle, "scene.toml"); }),
+                    {"scene.toml: fiber = 3 has the wrong type (integer): expected a table"});
+}
+
+TEST(SceneFlight, EnumsOfEveryNewKey) {
+    for (const auto& [name, model] :
+         std::vector<std::pair<std::string, FlowModel>>{{"uniform", FlowModel::uniform},
+                                                        {"potential", FlowModel::potential},
+                                                        {"kuwabara", FlowModel::kuwabara},
+                                                        {"happel", FlowModel::happel},
+                                                        {"lamb", FlowModel::lamb}})
+        EXPECT_EQ(parse(kFiber + "[flow]\nmodel = \"" + name + "\"\n").flow->model, model) << name;
+    EXPECT_EQ(parse(kFiber + "[flow]\ndrag = \"stokes\"\n").flow->drag, DragLaw::stokes);
+    EXPECT_EQ(parse(kFiber + "[flow]\nstokes_length = \"diameter\"\n").flow->stokes_length,
+              StokesLength::diameter);
+    expect_error(kFiber + "[flow]\ndrag = \"schiller\"\n",
+                 {"flow.drag = \"schiller\" is not an allowed value: allowed \"stokes\", "
+                  "\"schiller_naumann\""});
+    expect_error(kFiber + "[flow]\ndrag = \"stoke\"\n", {"did you mean \"stokes\"?"});
+    expect_error(kFiber + "[flow]\nstokes_length = \"radious\"\n",
+                 {"flow.stokes_length = \"radious\"", "allowed \"diameter\", \"radius\"",
+                  "did you mean \"radius\"?"});
+}
+
+TEST(SceneFlight, DidYouMean) {
+    expect_error(kFiber + "[flow]\nsolidty = 0.05\n",
+                 {"scene.toml: flow.solidty = 0.05 is not a known key; did you mean 'solidity'?",
+                  "Allowed in [flow]: model, velocity, solidity, viscosity, gas_density, "
+                  "mean_free_path, drag, gravity, file, stokes_length"});
+    expect_error(kFiber + "[flow]\nmodel = \"kuwabra\"\n",
+                 {"scene.toml: flow.model = \"kuwabra\" is not an allowed value: allowed "
+                  "\"uniform\", \"potential\", \"kuwabara\", \"happel\", \"lamb\", \"grid\"; "
+                  "did you mean \"kuwabara\"?"});
+    expect_file_error("bad_flight_unknown_key.toml", {"did you mean 'solidity'?"});
+    expect_file_error("bad_flight_enum.toml", {"did you mean \"kuwabara\"?"});
+    expect_error("[flwo]\n", {"[flwo] is not a known table", "did you mean 'flow'?",
+                              "[fiber], [flow], [injection]"});
+    expect_error("[fibre]\n", {"[fibre] is not a known table", "did you mean 'fiber'?"});
+    expect_error("[injection]\ncont = 10\n", {"did you mean 'count'?"});
+    expect_error("[solver.flihgt]\n", {"did you mean 'flight'?"});
+    expect_error("[solver.flight]\nmax_step = 10\n", {"did you mean 'max_steps'?"});
+    expect_error(kFiber + "lenght = 1e-4\n", {"did you mean 'length'?"});
+}
+
+TEST(SceneFlight, Overrides) {
+    const std::string base = kFiber + "[flow]\nvelocity = 2.0\n";
+    const Scene s = parse(base, {"flow.velocity=0.5", "flow.gravity=false",
+                                 "injection.window=1e-5", "flow.model=potential",
+                                 "injection.count=10", "solver.flight.max_steps=100"});
+    EXPECT_DOUBLE_EQ(s.flow->velocity, 0.5);
+    EXPECT_FALSE(s.flow->gravity.has_value());
+    EXPECT_DOUBLE_EQ(s.injection.window.value_or(-1), 1e-5);
+    EXPECT_EQ(s.flow->model, FlowModel::potential);
+    EXPECT_EQ(s.injection.count, 10);
+    EXPECT_EQ(s.solver.flight.max_steps, 100);
+    const Scene t = parse(base, {"flow.gravity=[0, 0, -9.81]", "injection.window=auto",
+                                 "flow.drag=schiller_naumann", "flow.stokes_length=radius",
+                                 "fiber.length=1e-4", "solver.flight.rtol=1e-6"});
+    EXPECT_EQ(*t.flow->gravity, (std::array<double, 3>{0.0, 0.0, -9.81}));
+    EXPECT_FALSE(t.injection.window.has_value());
+    EXPECT_EQ(t.flow->drag, DragLaw::schiller_naumann);
+    EXPECT_EQ(t.flow->stokes_length, StokesLength::radius);
+    EXPECT_DOUBLE_EQ(t.fiber->length, 1e-4);
+    EXPECT_DOUBLE_EQ(t.solver.flight.rtol, 1e-6);
+    // --set can create the flight tables
+    const Scene u = parse("", {"fiber.diameter=1e-5", "flow.solidity=0.2"});
+    ASSERT_TRUE(u.fiber && u.flow);
+    EXPECT_EQ(u.target.kind, TargetKind::fiber);
+    EXPECT_DOUBLE_EQ(u.target.diameter, 1e-5);
+    EXPECT_DOUBLE_EQ(u.flow->solidity, 0.2);
+    // errors name --set
+    expect_error(base, {"--set: flow.velocity = -0.5 is out of range: allowed (0, inf)"},
+                 {"flow.velocity=-0.5"});
+    expect_error(base, {"--set: flow.gravity = true is not allowed"}, {"flow.gravity=true"});
+    expect_error(base, {"--set: flow.gravity[2] = \"x\" has the wrong type"},
+                 {"flow.gravity=[0, 0, \"x\"]"});
+    expect_error(base, {"--set: injection.window = \"wide\" is not an allowed value"},
+                 {"injection.window=wide"});
+    expect_error(base, {"--set: flow.model = \"kuwabra\"", "did you mean \"kuwabara\"?"},
+                 {"flow.model=kuwabra"});
+    expect_error(base, {"--set: flow.solidty = 0.1 is not a known key", "did you mean 'solidity'?"},
+                 {"flow.solidty=0.1"});
+    // a key left missing by an override is the file's (as for target.diameter)
+    expect_error(base, {"scene.toml: flow.file is missing"}, {"flow.model=grid"});
+}
+
+TEST(SceneFlight, FileOverrideIsRelativeToCurrentDirectory) {
+    const TempDir dir;
+    dir.write("here/field.csv", kField);
+    const auto scene = dir.write("scenes/grid.toml",
+                                 kParticle + kFiber + "[flow]\nmodel = \"grid\"\nfile = \"nowhere.csv\"\n");
+    const ChangeDirectory cd(dir.path() / "here");
+    const Scene s = load_scene_file(scene.string(), {"flow.file=field.csv"});
+    EXPECT_EQ(s.flow->file, "field.csv");
+    expect_contains(error_of([&] { load_scene_file(scene.string(), {"flow.file=other.csv"}); }),
+                    {"--set: flow.file = \"other.csv\" does not exist (looked for \"other.csv\")"});
+    expect_contains(error_of([&] { load_scene_file(scene.string()); }),
+                    {scene.string() + ": flow.file = \"nowhere.csv\" does not exist"});
+}
+
+TEST(SceneFlight, ToStringUsesSceneSpellings) {
+    EXPECT_STREQ(to_string(FlowModel::uniform), "uniform");
+    EXPECT_STREQ(to_string(FlowModel::potential), "potential");
+    EXPECT_STREQ(to_string(FlowModel::kuwabara), "kuwabara");
+    EXPECT_STREQ(to_string(FlowModel::happel), "happel");
+    EXPECT_STREQ(to_string(FlowModel::lamb), "lamb");
+    EXPECT_STREQ(to_string(FlowModel::grid), "grid");
+    EXPECT_STREQ(to_string(DragLaw::stokes), "stokes");
+    EXPECT_STREQ(to_string(DragLaw::schiller_naumann), "schiller_naumann");
+    EXPECT_STREQ(to_string(StokesLength::diameter), "diameter");
+    EXPECT_STREQ(to_string(StokesLength::radius), "radius");
 }
 
 }  // namespace

@@ -11,6 +11,8 @@
 //   <key> is missing: <why>, allowed <interval>
 //   <key> = <value> is not a known key[; did you mean '<name>'?]. Allowed in [<table>]: <names>
 //   [<table>] is not a known table[; did you mean '<name>'?]. Allowed at the top level: <names>
+//   flow.gravity = <value> has <n> elements: expected <what>      (and flow.gravity[<i>] = ...)
+//   flow.file = "<path>" does not exist (looked for "<resolved path>"): expected <what>
 // Syntax errors: "<source>:<line>:<column>: TOML syntax error: <description>".
 //
 // To add a key: list it in kKeys (or its table in kTables) and read it in build_scene().
@@ -43,6 +45,7 @@ using namespace std::string_view_literals;
 
 constexpr std::string_view kTables[] = {
     "particle", "target", "contact", "contact.damping", "impact", "solver", "solver.contact",
+    "fiber",    "flow",   "injection", "solver.flight",
 };
 
 constexpr std::string_view kKeys[] = {
@@ -68,6 +71,27 @@ constexpr std::string_view kKeys[] = {
     "solver.contact.rtol",
     "solver.contact.atol",
     "solver.contact.max_steps",
+    "fiber.diameter",
+    "fiber.youngs_modulus",
+    "fiber.poisson_ratio",
+    "fiber.surface_energy",
+    "fiber.length",
+    "flow.model",
+    "flow.velocity",
+    "flow.solidity",
+    "flow.viscosity",
+    "flow.gas_density",
+    "flow.mean_free_path",
+    "flow.drag",
+    "flow.gravity",
+    "flow.file",
+    "flow.stokes_length",
+    "injection.count",
+    "injection.seed",
+    "injection.window",
+    "solver.flight.rtol",
+    "solver.flight.atol",
+    "solver.flight.max_steps",
 };
 
 // Enumerated string values; the same tables give to_string().
@@ -92,6 +116,15 @@ constexpr Choice<ImpactMode> kImpactModes[] = {
     {"integrate", ImpactMode::integrate}, {"map", ImpactMode::map}, {"auto", ImpactMode::automatic}};
 constexpr Choice<FirstContactLoss::Kind> kLossKinds[] = {
     {"off", FirstContactLoss::Kind::off}, {"snap_on", FirstContactLoss::Kind::snap_on}};
+constexpr Choice<FlowModel> kFlowModels[] = {
+    {"uniform", FlowModel::uniform}, {"potential", FlowModel::potential},
+    {"kuwabara", FlowModel::kuwabara}, {"happel", FlowModel::happel},
+    {"lamb", FlowModel::lamb},       {"grid", FlowModel::grid}};
+constexpr Choice<DragLaw> kDragLaws[] = {{"stokes", DragLaw::stokes},
+                                         {"schiller_naumann", DragLaw::schiller_naumann}};
+constexpr Choice<StokesLength> kStokesLengths[] = {{"diameter", StokesLength::diameter},
+                                                   {"radius", StokesLength::radius}};
+constexpr Choice<bool> kWindowAuto[] = {{"auto", true}};  // injection.window: "auto" or a length
 
 template <class E>
 const char* name_of(std::span<const Choice<E>> choices, E value) {
@@ -122,6 +155,9 @@ constexpr Range kAlpha{0.0, 10.0, true, true};
 constexpr Range kRtol{1e-14, 1e-2, true, true};
 constexpr Range kAtol{0.0, 1e-2, false, true};
 constexpr Range kMaxSteps{10.0, kInf, true, false};
+constexpr Range kFinite{-kInf, kInf, false, false};
+constexpr Range kSolidity{0.0, 0.5, false, false};
+constexpr Range kCount{1.0, 1e9, true, true};
 
 // ---------------------------------------------------------------------------------------------
 // Small helpers: names, suggestions, value text.
@@ -261,11 +297,16 @@ toml::table parse_override_value(std::string_view text) {
     return doc;
 }
 
-// Applies the overrides in order; returns the dotted keys they set.
-std::vector<std::string> apply_overrides(toml::table& root,
-                                         const std::vector<std::string>& overrides,
-                                         std::string_view source) {
-    std::vector<std::string> applied;
+struct AppliedOverrides {
+    std::vector<std::string> keys;            // dotted keys (or tables) set, in order
+    std::vector<std::string> created_tables;  // tables absent from the file, created on the way
+};
+
+// Applies the overrides in order; returns what they set and created.
+AppliedOverrides apply_overrides(toml::table& root, const std::vector<std::string>& overrides,
+                                 std::string_view source) {
+    AppliedOverrides result;
+    std::vector<std::string>& applied = result.keys;
     for (const auto& ov : overrides) {
         const auto eq = ov.find('=');
         if (eq == std::string::npos)
@@ -303,8 +344,10 @@ std::vector<std::string> apply_overrides(toml::table& root,
                 throw_unknown(kOverrideOrigin, path, parts[i], as_table);
             }
             toml::node* existing = table->get(parts[i]);
-            if (!existing)
+            if (!existing) {
                 existing = table->insert(parts[i], toml::table{}).first->second.as_table();
+                result.created_tables.push_back(full);
+            }
             if (!existing->is_table())
                 throw InputError(fmt::format("{}: {} has the wrong type ({}): expected a table",
                                              source, subject(full, *existing),
@@ -326,7 +369,7 @@ std::vector<std::string> apply_overrides(toml::table& root,
         value.visit([&](auto& v) { table->insert_or_assign(parts.back(), std::move(v)); });
         applied.push_back(full);
     }
-    return applied;
+    return result;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -334,9 +377,11 @@ std::vector<std::string> apply_overrides(toml::table& root,
 
 class SceneReader {
 public:
-    SceneReader(const toml::table& root, std::string_view source,
-                std::vector<std::string> overridden)
-        : root_(root), source_(source), overridden_(std::move(overridden)) {}
+    SceneReader(const toml::table& root, std::string_view source, AppliedOverrides overrides)
+        : root_(root),
+          source_(source),
+          overridden_(std::move(overrides.keys)),
+          created_(std::move(overrides.created_tables)) {}
 
     // Where the value at `key` came from: the file, or "--set" if it (or a table holding it) was
     // overridden.
@@ -345,6 +390,14 @@ public:
             if (key == o || (key.size() > o.size() && key.starts_with(o) && key[o.size()] == '.'))
                 return kOverrideOrigin;
         return source_;
+    }
+
+    // Where table [table] came from: "--set" if it was overridden or exists only because an
+    // override created it, else the file. (Used for errors about a table's presence.)
+    std::string_view table_origin(std::string_view table) const {
+        if (std::find(created_.begin(), created_.end(), table) != created_.end())
+            return kOverrideOrigin;
+        return where(table);
     }
 
     [[noreturn]] void fail(std::string_view key, std::string_view message) const {
@@ -437,6 +490,7 @@ private:
     const toml::table& root_;
     std::string_view source_;
     std::vector<std::string> overridden_;
+    std::vector<std::string> created_;
 };
 
 // Elastic and adhesive constants of [table]; each defaults to `fallback`'s, or is required if null.
@@ -503,7 +557,100 @@ std::optional<DampingSpec> read_damping(const SceneReader& r, std::string_view s
     return d;
 }
 
-Scene build_scene(const SceneReader& r, std::string source) {
+// flow.gravity: an array of 3 finite numbers (m/s^2), or false for none.
+std::optional<std::array<double, 3>> read_gravity(const SceneReader& r,
+                                                  std::optional<std::array<double, 3>> fallback) {
+    constexpr std::string_view key = "flow.gravity";
+    const toml::node* n = r.find(key);
+    if (!n) return fallback;
+    constexpr std::string_view expected =
+        "an array of 3 numbers (m/s^2), e.g. [0.0, -9.81, 0.0], or false for no gravity";
+    if (const auto* b = n->as_boolean()) {
+        if (!b->get()) return std::nullopt;
+        r.fail(key, fmt::format("{} is not allowed: use {}", subject(key, *n), expected));
+    }
+    const toml::array* a = n->as_array();
+    if (!a) r.fail_type(key, *n, expected);
+    if (a->size() != 3)
+        r.fail(key, fmt::format("{} has {} element{}: expected {}", subject(key, *n), a->size(),
+                                a->size() == 1 ? "" : "s", expected));
+    std::array<double, 3> g{};
+    for (std::size_t i = 0; i < g.size(); ++i) {
+        const toml::node& e = *a->get(i);
+        const std::string element = fmt::format("{}[{}]", key, i);
+        if (!e.is_number())
+            r.fail(key, fmt::format("{} has the wrong type ({}): expected a number in {}",
+                                    subject(element, e), type_text(e), kFinite.text()));
+        const auto* integer = e.as_integer();
+        g[i] = integer ? static_cast<double>(integer->get()) : e.as_floating_point()->get();
+        if (!kFinite.contains(g[i]))
+            r.fail(key, fmt::format("{} is out of range: allowed {}", subject(element, e),
+                                    kFinite.text()));
+    }
+    return g;
+}
+
+// flow.file: a path to an existing file. A relative path from the scene is resolved against
+// `base_dir` (the scene file's directory; empty = the current directory); one from --set is
+// relative to the current directory, like any other command-line path.
+std::string read_flow_file(const SceneReader& r, FlowModel model,
+                           const std::filesystem::path& base_dir) {
+    constexpr std::string_view key = "flow.file";
+    constexpr std::string_view what = "a path to a CSV file x,y,ux,uy";
+    const toml::node* n = r.find(key);
+    if (!n) {
+        if (model == FlowModel::grid)
+            r.fail(key, fmt::format("{} is missing: it is required for flow.model = \"grid\", {}",
+                                    key, what));
+        return {};
+    }
+    const auto* text = n->as_string();
+    if (!text) r.fail_type(key, *n, fmt::format("a string, {}", what));
+    std::filesystem::path path(text->get());
+    if (path.empty()) r.fail(key, fmt::format("{} is empty: expected {}", subject(key, *n), what));
+    if (path.is_relative() && r.where(key) != kOverrideOrigin) path = base_dir / path;
+    std::error_code ec;
+    const auto status = std::filesystem::status(path, ec);
+    if (!std::filesystem::exists(status))
+        r.fail(key, fmt::format("{} does not exist (looked for {:?}): expected {}",
+                                subject(key, *n), path.string(), what));
+    if (std::filesystem::is_directory(status))
+        r.fail(key, fmt::format("{} is a directory (looked for {:?}): expected {}",
+                                subject(key, *n), path.string(), what));
+    return path.string();
+}
+
+FlowSpec read_flow(const SceneReader& r, const std::filesystem::path& base_dir) {
+    FlowSpec f;
+    f.model = r.choice("flow.model", kFlowModels, f.model);
+    f.velocity = r.number("flow.velocity", kPositive, f.velocity);
+    f.solidity = r.number("flow.solidity", kSolidity, f.solidity);  // unused by open fields
+    f.viscosity = r.number("flow.viscosity", kPositive, f.viscosity);
+    f.gas_density = r.number("flow.gas_density", kPositive, f.gas_density);
+    f.mean_free_path = r.number("flow.mean_free_path", kNonNegative, f.mean_free_path);
+    f.drag = r.choice("flow.drag", kDragLaws, f.drag);
+    f.gravity = read_gravity(r, f.gravity);
+    f.file = read_flow_file(r, f.model, base_dir);
+    f.stokes_length = r.choice("flow.stokes_length", kStokesLengths, f.stokes_length);
+    return f;
+}
+
+// injection.window: "auto" (nullopt) or a half-width > 0.
+std::optional<double> read_window(const SceneReader& r, std::optional<double> fallback) {
+    constexpr std::string_view key = "injection.window";
+    const toml::node* n = r.find(key);
+    if (!n) return fallback;
+    const std::string number_text = fmt::format("a number in {}", kPositive.text());
+    if (n->is_string()) {
+        r.choice(key, kWindowAuto, true, number_text);  // throws unless "auto"
+        return std::nullopt;
+    }
+    if (n->is_number()) return r.number(key, kPositive);
+    r.fail_type(key, *n, fmt::format("{} or {}", quoted_names<bool>(kWindowAuto), number_text));
+}
+
+Scene build_scene(const SceneReader& r, std::string source,
+                  const std::filesystem::path& base_dir) {
     Scene s;
     s.source = std::move(source);
 
@@ -515,15 +662,50 @@ Scene build_scene(const SceneReader& r, std::string source) {
     s.particle.density = r.required_number("particle.density", kPositive);
     s.particle.material = read_material(r, "particle", nullptr);
 
-    s.target.kind = r.choice("target.kind", kTargetKinds, s.target.kind);
-    if (s.target.kind == TargetKind::flat) {
-        s.target.diameter = r.number("target.diameter", kPositive, s.target.diameter);  // unused
+    if (r.find("fiber")) {
+        // A flight scene: the fiber is the contact target.
+        if (r.find("target")) {
+            const bool overridden = r.table_origin("fiber") == kOverrideOrigin ||
+                                    r.table_origin("target") == kOverrideOrigin;
+            throw InputError(fmt::format(
+                "{}: [fiber] and [target] both define the target: use [fiber] for flight scenes, "
+                "[target] for single impacts",
+                overridden ? kOverrideOrigin : std::string_view(s.source)));
+        }
+        FiberSpec fiber;
+        fiber.diameter = r.required_number("fiber.diameter", kPositive,
+                                           "it is required when [fiber] is present");
+        fiber.material = read_material(r, "fiber", &s.particle.material);
+        fiber.length = r.number("fiber.length", kPositive, fiber.length);  // 0 = default
+        s.target.kind = TargetKind::fiber;
+        s.target.diameter = fiber.diameter;
+        s.target.material = fiber.material;
+        s.fiber = fiber;
     } else {
-        s.target.diameter = r.required_number(
-            "target.diameter", kPositive,
-            fmt::format("it is required for target.kind = \"{}\"", to_string(s.target.kind)));
+        s.target.kind = r.choice("target.kind", kTargetKinds, s.target.kind);
+        if (s.target.kind == TargetKind::flat) {
+            s.target.diameter = r.number("target.diameter", kPositive, s.target.diameter);  // unused
+        } else {
+            s.target.diameter = r.required_number(
+                "target.diameter", kPositive,
+                fmt::format("it is required for target.kind = \"{}\"", to_string(s.target.kind)));
+        }
+        s.target.material = read_material(r, "target", &s.particle.material);
     }
-    s.target.material = read_material(r, "target", &s.particle.material);
+
+    if (r.find("flow")) {
+        if (!s.fiber)
+            throw InputError(
+                fmt::format("{}: [flow] needs a [fiber] table (the fiber's diameter sets the flow)",
+                            r.table_origin("flow")));
+        s.flow = read_flow(r, base_dir);
+    }
+
+    auto& inj = s.injection;
+    inj.count = r.integer("injection.count", kCount).value_or(inj.count);
+    inj.seed = static_cast<std::uint64_t>(
+        r.integer("injection.seed", kNonNegative).value_or(static_cast<std::int64_t>(inj.seed)));
+    inj.window = read_window(r, inj.window);
 
     s.contact.normal = r.choice("contact.normal", kNormalModels, s.contact.normal);
     s.contact.rupture = r.choice("contact.rupture", kRuptureRules, s.contact.rupture);
@@ -540,13 +722,17 @@ Scene build_scene(const SceneReader& r, std::string source) {
     sc.rtol = r.number("solver.contact.rtol", kRtol, sc.rtol);
     sc.atol = r.number("solver.contact.atol", kAtol, sc.atol);
     sc.max_steps = r.integer("solver.contact.max_steps", kMaxSteps).value_or(sc.max_steps);
+
+    auto& sf = s.solver.flight;
+    sf.rtol = r.number("solver.flight.rtol", kRtol, sf.rtol);
+    sf.atol = r.number("solver.flight.atol", kAtol, sf.atol);
+    sf.max_steps = r.integer("solver.flight.max_steps", kMaxSteps).value_or(sf.max_steps);
     return s;
 }
 
-}  // namespace
-
-Scene load_scene_string(const std::string& toml_text, const std::string& source_name,
-                        const std::vector<std::string>& overrides) {
+// Relative paths inside the scene (flow.file) are resolved against `base_dir`.
+Scene load_scene(const std::string& toml_text, const std::string& source_name,
+                 const std::vector<std::string>& overrides, const std::filesystem::path& base_dir) {
     toml::table root;
     try {
         root = toml::parse(toml_text, std::string_view(source_name));
@@ -557,7 +743,14 @@ Scene load_scene_string(const std::string& toml_text, const std::string& source_
     }
     SceneReader reader(root, source_name, apply_overrides(root, overrides, source_name));
     reader.check_known(root);
-    return build_scene(reader, source_name);
+    return build_scene(reader, source_name, base_dir);
+}
+
+}  // namespace
+
+Scene load_scene_string(const std::string& toml_text, const std::string& source_name,
+                        const std::vector<std::string>& overrides) {
+    return load_scene(toml_text, source_name, overrides, {});  // relative to the current directory
 }
 
 Scene load_scene_file(const std::string& path, const std::vector<std::string>& overrides) {
@@ -571,7 +764,7 @@ Scene load_scene_file(const std::string& path, const std::vector<std::string>& o
     std::ostringstream text;
     text << in.rdbuf();
     if (in.bad()) throw InputError(fmt::format("{}: cannot read scene file", path));
-    return load_scene_string(text.str(), path, overrides);
+    return load_scene(text.str(), path, overrides, std::filesystem::path(path).parent_path());
 }
 
 const char* to_string(TargetKind v) { return name_of<TargetKind>(kTargetKinds, v); }
@@ -580,5 +773,8 @@ const char* to_string(RuptureRule v) { return name_of<RuptureRule>(kRuptureRules
 const char* to_string(FiberRadiusRule v) { return name_of<FiberRadiusRule>(kFiberRadiusRules, v); }
 const char* to_string(ContactMethod v) { return name_of<ContactMethod>(kContactMethods, v); }
 const char* to_string(ImpactMode v) { return name_of<ImpactMode>(kImpactModes, v); }
+const char* to_string(FlowModel v) { return name_of<FlowModel>(kFlowModels, v); }
+const char* to_string(DragLaw v) { return name_of<DragLaw>(kDragLaws, v); }
+const char* to_string(StokesLength v) { return name_of<StokesLength>(kStokesLengths, v); }
 
 }  // namespace fiberstick

@@ -1,6 +1,7 @@
 #pragma once
 // The scene: everything a run needs, parsed and validated from a TOML file (SI units throughout).
 // Value types only; defaults here are the documented defaults of the scene keys.
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -60,6 +61,36 @@ struct ImpactSpec {
     ImpactMode mode = ImpactMode::integrate;
 };
 
+// ---- flight (flow.md) ----
+struct FiberSpec {
+    double diameter = 0.0;  // m
+    Material material;      // for the particle-fiber contact; defaults to the particle's, key by key
+    double length = 0.0;    // m, periodic segment in z; 0 = default (40 particle diameters)
+};
+
+enum class FlowModel { uniform, potential, kuwabara, happel, lamb, grid };
+enum class DragLaw { stokes, schiller_naumann };
+enum class StokesLength { diameter, radius };
+
+struct FlowSpec {
+    FlowModel model = FlowModel::kuwabara;
+    double velocity = 1.0;          // U0, m/s
+    double solidity = 0.05;         // cell models, (0, 0.5)
+    double viscosity = 1.81e-5;     // Pa s
+    double gas_density = 1.2;       // kg/m^3
+    double mean_free_path = 6.65e-8;  // m
+    DragLaw drag = DragLaw::stokes;
+    std::optional<std::array<double, 3>> gravity = std::array<double, 3>{0.0, -9.81, 0.0};  // m/s^2; nullopt = off
+    std::string file;               // grid only: CSV x,y,ux,uy (path relative to the scene file)
+    StokesLength stokes_length = StokesLength::diameter;  // which length the printed St uses
+};
+
+struct InjectionSpec {
+    std::int64_t count = 1000;
+    std::uint64_t seed = 1;
+    std::optional<double> window;   // half-width of the seeding window, m; nullopt = "auto"
+};
+
 enum class ContactMethod { dopri5, cvode_bdf };
 
 // Tolerances act on the normalised contact variables (contact.md section 5), which are O(1).
@@ -70,8 +101,16 @@ struct ContactSolverSpec {
     std::int64_t max_steps = 200000;  // per contact episode
 };
 
+// Flight tolerances act on positions scaled by the fiber radius and velocities by U0.
+struct FlightSolverSpec {
+    double rtol = 1e-8;
+    double atol = 1e-10;
+    std::int64_t max_steps = 1000000;  // per trajectory
+};
+
 struct SolverSpec {
     ContactSolverSpec contact;
+    FlightSolverSpec flight;
 };
 
 struct Scene {
@@ -81,6 +120,10 @@ struct Scene {
     ContactSpec contact;
     ImpactSpec impact;
     SolverSpec solver;
+    // flight scenes: present when the file has a [fiber] table (the fiber is then the target)
+    std::optional<FiberSpec> fiber;
+    std::optional<FlowSpec> flow;  // present when the file has a [flow] table
+    InjectionSpec injection;
 };
 
 // Parses and validates a scene. `overrides` are "key=value" strings (dotted keys, TOML values),
@@ -96,6 +139,9 @@ const char* to_string(NormalModel);
 const char* to_string(RuptureRule);
 const char* to_string(FiberRadiusRule);
 const char* to_string(ContactMethod);
+const char* to_string(FlowModel);
+const char* to_string(DragLaw);
+const char* to_string(StokesLength);
 const char* to_string(ImpactMode);  // "integrate", "map", "auto"
 
 }  // namespace fiberstick

@@ -5,6 +5,7 @@
 #include <sundials/sundials_context.h>
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
+#include <sunnonlinsol/sunnonlinsol_fixedpoint.h>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -80,6 +81,7 @@ struct Cvode::Impl {
     DenseMatrix A;
     DenseLinearSolver ls;
     CvodeMemory mem;
+    SUNNonlinearSolver fixed_point = nullptr;  // owned; freed in ~Impl after mem
 
     double t = 0.0;
     bool ran = false;                  // CVode called since the last reinit
@@ -91,7 +93,12 @@ struct Cvode::Impl {
     bool tstop_disarm_pending = false; // replace CVODE's stop time by +-inf at the next call
     char message[512] = {};            // last message from CVODE's error handler
 
-    Impl(OdeSystem& system, Method m)
+    ~Impl() {
+        mem.reset();
+        if (fixed_point) SUNNonlinSolFree(fixed_point);
+    }
+
+    Impl(OdeSystem& system, Method m, Iteration iteration)
         : sys(&system),
           n(system.size()),
           method(m),
@@ -102,7 +109,13 @@ struct Cvode::Impl {
         check(CVodeSetErrHandlerFn(mem.get(), &Impl::error_handler, this), "CVodeSetErrHandlerFn");
         check(CVodeInit(mem.get(), &Impl::rhs_cb, 0.0, y.get()), "CVodeInit");
         check(CVodeSetUserData(mem.get(), this), "CVodeSetUserData");
-        check(CVodeSetLinearSolver(mem.get(), ls.get(), A.get()), "CVodeSetLinearSolver");
+        if (iteration == Iteration::fixed_point) {
+            fixed_point = SUNNonlinSol_FixedPoint(y.get(), 0, ctx.get());
+            if (!fixed_point) fail("SUNNonlinSol_FixedPoint", -1, 0.0);
+            check(CVodeSetNonlinearSolver(mem.get(), fixed_point), "CVodeSetNonlinearSolver");
+        } else {
+            check(CVodeSetLinearSolver(mem.get(), ls.get(), A.get()), "CVodeSetLinearSolver");
+        }
         check(CVodeSStolerances(mem.get(), 1e-6, 1e-12), "CVodeSStolerances");
         bind(system);
     }
@@ -264,7 +277,8 @@ struct Cvode::Impl {
     }
 };
 
-Cvode::Cvode(OdeSystem& system, Method method) : impl_(std::make_unique<Impl>(system, method)) {}
+Cvode::Cvode(OdeSystem& system, Method method, Iteration iteration)
+    : impl_(std::make_unique<Impl>(system, method, iteration)) {}
 Cvode::~Cvode() = default;
 Cvode::Cvode(Cvode&&) noexcept = default;
 Cvode& Cvode::operator=(Cvode&&) noexcept = default;

@@ -29,6 +29,9 @@ struct _generic_SUNLinearSolver;
 namespace fiberstick::sundials {
 
 enum class Method { bdf, adams };
+// Nonlinear iteration: Newton with the dense solver (stiff problems), or fixed point (cheaper
+// per step for non-stiff Adams integration; no Jacobian).
+enum class Iteration { newton, fixed_point };
 
 namespace detail {
 void free_context(_SUNContext* p) noexcept;
@@ -193,7 +196,7 @@ struct Stats {
 // no max step, estimated initial step, no stop time, roots detected in both directions.
 class Cvode {
 public:
-    explicit Cvode(OdeSystem& system, Method method = Method::bdf);
+    explicit Cvode(OdeSystem& system, Method method = Method::bdf, Iteration iteration = Iteration::newton);
     ~Cvode();
     Cvode(Cvode&&) noexcept;
     Cvode& operator=(Cvode&&) noexcept;
