@@ -101,3 +101,21 @@ TEST(ContactSetup, AlphaFromRestitution) {
     // e -> 0: alpha -> sqrt(5)
     EXPECT_NEAR(impact::alpha_from_restitution(1e-300), std::sqrt(5.0), 2e-3);
 }
+
+TEST(JkrLaw, DashpotFactorMatchesTheDimensionalStiffness) {
+    // eta_N delta' in units of F_C with eta_N = alpha sqrt(m k_N), k_N = 4/3 E a (contact.md section 4):
+    // per unit alpha and normalised speed that is sqrt(k_N delta_C / F_C); check it from SI values.
+    const double R = 1.7e-6, E = 2.3e9, g = 0.04;
+    const double a0 = std::cbrt(9 * std::numbers::pi * g * R * R / E);
+    const double FC = 3 * std::numbers::pi * g * R;
+    const double dC = a0 * a0 / (2 * std::cbrt(6.0) * R);
+    for (double x : {0.31, 0.6, 1.0, 2.5, 40.0}) {
+        const double kN = 4.0 / 3.0 * E * x * a0;
+        const double q = std::sqrt(x);
+        EXPECT_NEAR(impact::JkrLaw::at(q).c, std::sqrt(kN * dC / FC), 1e-14 * std::sqrt(kN * dC / FC)) << x;
+        // and the other pieces of the law in the q variable against the x forms
+        EXPECT_NEAR(impact::JkrLaw::at(q).F, jkr::force(x), 1e-13 * (1 + std::abs(jkr::force(x))));
+        EXPECT_NEAR(impact::JkrLaw::overlap(q), jkr::overlap(x), 1e-13 * (1 + std::abs(jkr::overlap(x))));
+        EXPECT_NEAR(impact::JkrLaw::at(q).g, jkr::overlap_slope(x) * 2 * q, 1e-12 * (1 + std::abs(jkr::overlap_slope(x))));
+    }
+}

@@ -59,7 +59,7 @@ struct LawSlopes {
 // square root or division in the right-hand side):
 //   delta = 6^(1/3) (2 q^4 - 4/3 q),  F = 4 q^6 - 4 q^3,  c = sqrt(2/6^(1/3)) q.
 struct JkrLaw {
-    static constexpr double c0 = 1.0491221180623076;  // sqrt(2 / 6^(1/3))
+    static constexpr double c0 = 1.0491150634216482;  // sqrt(2 / 6^(1/3)); tested against the dimensional k_N
     static double from_radius(double x) { return std::sqrt(x); }
     static LawPoint at(double q) {
         const double q3 = q * q * q;

@@ -472,9 +472,14 @@ MapStore::~MapStore() = default;
 
 std::uint64_t MapStore::key_for(RuptureRule rule) const {
     // everything the tables depend on: format, model, grid, integrator and the build
-    const std::string what = fmt::format("fiberstick jkr map format {}; rule {}; grid {}; episode dopri5 q=sqrt(a/a0) "
-                                         "located-stick; compiler {}",
-                                         kFormatVersion, to_string(rule), impl_->grid.describe(), __VERSION__);
+    // A fingerprint of the laws themselves: any change to their formulas or constants gives
+    // another key, so a map built with the old ones is stale and never used.
+    const LawPoint j = JkrLaw::at(0.77), h = HertzLaw::at(0.77);
+    const std::string laws = fmt::format("{:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}", j.g, j.F,
+                                         j.c, h.g, h.F, h.c, JkrLaw::energy(0.77), rupture_radius(rule), jkr::x_first_touch);
+    const std::string what = fmt::format("fiberstick jkr map format {}; rule {}; grid {}; laws {}; episode dopri5 q=sqrt(a/a0) "
+                                         "located-stick grazing-rupture; compiler {}",
+                                         kFormatVersion, to_string(rule), impl_->grid.describe(), laws, __VERSION__);
     return fnv1a(what.data(), what.size());
 }
 
