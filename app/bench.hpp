@@ -13,3 +13,8 @@ struct BenchOptions {
 int bench_impact(const BenchOptions& options);
 
 }  // namespace fiberstick::app
+
+namespace fiberstick::app {
+// `fiberstick bench flight`: time per trajectory and phi error against run time (Kuwabara).
+int bench_flight(const BenchOptions& options);
+}  // namespace fiberstick::app

@@ -6,6 +6,7 @@
 #include "impact/impact_map.hpp"
 #include "impact/single_impact.hpp"
 #include "bench.hpp"
+#include "flight_commands.hpp"
 #include "report.hpp"
 
 #include <CLI/CLI.hpp>
@@ -181,6 +182,22 @@ int main(int argc, char** argv) {
     rest_cmd->add_option("--points", points, "number of speeds (log spaced)")->required();
     rest_cmd->add_option("--csv", csv_path, "also write the curve to this CSV file");
 
+    SceneArgs eff_args, traj_args;
+    app::EfficiencyOptions eff_opt;
+    CLI::App* eff_cmd = app.add_subcommand("efficiency", "collision efficiency phi of the scene's particle on its fiber");
+    add_scene_args(eff_cmd, eff_args);
+    eff_cmd->add_flag("--json", eff_opt.json, "print the result as JSON");
+    eff_cmd->add_option("--method", eff_opt.method, "bisection | monte_carlo | both")->capture_default_str();
+    eff_cmd->add_option("--threads", eff_opt.threads, "threads for Monte Carlo (0: all cores; results do not depend on it)")
+        ->capture_default_str();
+    eff_cmd->add_option("--tolerance", eff_opt.tolerance, "limiting-trajectory tolerance on psi, in U0 a_f")->capture_default_str();
+    double y0 = 0.0;
+    std::string traj_csv;
+    CLI::App* traj_cmd = app.add_subcommand("trajectory", "one particle trajectory from the inlet");
+    add_scene_args(traj_cmd, traj_args);
+    traj_cmd->add_option("--y0", y0, "inlet height, m (the cell-boundary y for cell models)")->required();
+    traj_cmd->add_option("--csv", traj_csv, "write t,x,y,z,vx,vy,vz to this CSV file");
+
     CLI::App* bench_cmd = app.add_subcommand("bench", "benchmarks that print work-precision figures");
     bench_cmd->require_subcommand(1);
     app::BenchOptions bench_opt;
@@ -191,6 +208,10 @@ int main(int argc, char** argv) {
     bench_impact_cmd->add_option("--min-time", bench_opt.min_seconds, "seconds of timing per method and impact")
         ->capture_default_str()
         ->check(CLI::Range(1e-4, 10.0));
+    CLI::App* bench_flight_cmd = bench_cmd->add_subcommand(
+        "flight", "time per trajectory and phi error against run time (Kuwabara cell)");
+    bench_flight_cmd->add_flag("--json", bench_opt.json, "print the table as JSON");
+    bench_flight_cmd->add_option("--csv", bench_opt.csv, "also write the table to this CSV file");
 
     try {
         app.parse(argc, argv);
@@ -203,6 +224,9 @@ int main(int argc, char** argv) {
         if (*vcrit_cmd) return cmd_vcrit(vcrit_args, vcrit_json, vcrit_tol);
         if (*rest_cmd) return cmd_restitution(rest_args, vmin, vmax, points, csv_path);
         if (*bench_impact_cmd) return app::bench_impact(bench_opt);
+        if (*bench_flight_cmd) return app::bench_flight(bench_opt);
+        if (*eff_cmd) return app::efficiency(eff_args.file, eff_args.overrides, eff_opt);
+        if (*traj_cmd) return app::trajectory(traj_args.file, traj_args.overrides, y0, traj_csv);
     } catch (const InputError& e) {
         std::cerr << "fiberstick: error: " << e.what() << '\n';
         return 2;

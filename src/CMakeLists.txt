@@ -24,3 +24,8 @@ target_include_directories(fiberstick_impact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fiberstick_impact PUBLIC fiberstick_core fiberstick_numerics Eigen3::Eigen Boost::boost PRIVATE fmt::fmt)
 
 # flight and deposit start empty (see the issues that build them)
+add_library(fiberstick_flight flight/flow_field.cpp
+  flight/trajectory.cpp
+  flight/efficiency.cpp)
+target_include_directories(fiberstick_flight PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(fiberstick_flight PUBLIC fiberstick_core fiberstick_numerics Eigen3::Eigen PRIVATE fmt::fmt)

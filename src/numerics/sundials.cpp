@@ -125,7 +125,8 @@ struct Cvode::Impl {
             throw std::invalid_argument(
                 fmt::format("sundials::Cvode: system size {} differs from integrator size {}", system.size(), n));
         sys = &system;
-        check(CVodeSetJacFn(mem.get(), system.has_jacobian() ? &Impl::jac_cb : nullptr), "CVodeSetJacFn");
+        if (!fixed_point)  // fixed-point iteration has no linear solver and needs no Jacobian
+            check(CVodeSetJacFn(mem.get(), system.has_jacobian() ? &Impl::jac_cb : nullptr), "CVodeSetJacFn");
         const std::size_t nroots = system.root_count();
         if (nroots != root_info.size() || nroots == 0) {
             check(CVodeRootInit(mem.get(), static_cast<int>(nroots), nroots ? &Impl::roots_cb : nullptr),
@@ -172,6 +173,11 @@ struct Cvode::Impl {
     static int roots_cb(sunrealtype t, N_Vector y, sunrealtype* g, void* user) {
         auto* s = static_cast<Impl*>(user);
         return s->guarded(false, [&] { s->sys->roots(t, NV_DATA_S(y), g); });
+    }
+
+    static int weights_cb(N_Vector y, N_Vector w, void* user) {
+        auto* s = static_cast<Impl*>(user);
+        return s->guarded(false, [&] { s->sys->error_weights(NV_DATA_S(y), NV_DATA_S(w)); });
     }
 
     static void error_handler(int code, const char* module, const char* function, char* msg, void* user) {
@@ -312,12 +318,16 @@ Stats Cvode::stats() const {
     s.check(CVodeGetNonlinSolvStats(mem, &st.nonlinear_iters, &st.nonlinear_conv_fails), "CVodeGetNonlinSolvStats");
     s.check(CVodeGetNumGEvals(mem, &st.root_evals), "CVodeGetNumGEvals");
     // The linear solver's counters are reset at the first CVode call after CVodeReInit only.
-    if (s.ran) s.check(CVodeGetNumJacEvals(mem, &st.jacobian_evals), "CVodeGetNumJacEvals");
+    if (s.ran && !s.fixed_point) s.check(CVodeGetNumJacEvals(mem, &st.jacobian_evals), "CVodeGetNumJacEvals");
     return st;
 }
 
 void Cvode::set_tolerances(double rtol, double atol) {
     impl_->check(CVodeSStolerances(impl_->mem.get(), rtol, atol), "CVodeSStolerances");
+}
+
+void Cvode::use_system_error_weights() {
+    impl_->check(CVodeWFtolerances(impl_->mem.get(), &Impl::weights_cb), "CVodeWFtolerances");
 }
 
 void Cvode::set_tolerances(double rtol, std::span<const double> atol) {

@@ -131,6 +131,8 @@ struct OdeSystem {
     virtual void jacobian(double /*t*/, const double* /*y*/, const double* /*ydot*/, double* /*J*/) {}
     virtual std::size_t root_count() const { return 0; }
     virtual void roots(double /*t*/, const double* /*y*/, double* /*g*/) {}
+    // Error weights w_i = 1/(rtol |y_i| + atol_i) of the system's own making (Cvode::use_system_error_weights).
+    virtual void error_weights(const double* /*y*/, double* /*w*/) {}
 };
 
 // Thrown by a callback: "cannot evaluate here, try a smaller step" (CVODE return value +1).
@@ -220,6 +222,8 @@ public:
 
     void set_tolerances(double rtol, double atol);
     void set_tolerances(double rtol, std::span<const double> atol);  // atol.size() == size()
+    // Error weights from OdeSystem::error_weights instead of rtol/atol (CVodeWFtolerances).
+    void use_system_error_weights();
     void set_max_steps(long max_steps);  // per advance() call; 0: CVODE default (500), < 0: unlimited
     void set_max_step(double h_max);     // 0: unlimited
     void set_init_step(double h0);       // 0: estimated by CVODE

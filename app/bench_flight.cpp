@@ -1,0 +1,95 @@
+// Work-precision of the flight: Kuwabara cell (solidity 0.05), 20 um fiber at 1 m/s, a 5 um
+// polymer sphere (St_a ~ 1.6, R = 0.25) and a 1 um one (St_a ~ 0.08, R = 0.05): the median time
+// per trajectory from the cell boundary to contact or exit, over seeds spread across the window,
+// and the error of phi (limiting-trajectory bisection) against a reference at rtol 1e-12.
+#include "bench.hpp"
+
+#include "core/errors.hpp"
+#include "flight/efficiency.hpp"
+#include "flight/flow_field.hpp"
+#include "flight/trajectory.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <iostream>
+#include <vector>
+
+namespace fiberstick::app {
+
+int bench_flight(const BenchOptions& opt) {
+    using namespace flight;
+    Scene s;
+    s.source = "bench";
+    s.fiber = FiberSpec{20e-6, {}, 0.0};
+    s.flow = FlowSpec{};
+    s.flow->model = FlowModel::kuwabara;
+    struct Row {
+        double dp, rtol, median_us, phi, phi_error;
+        long steps;
+        std::string method;
+    };
+    std::vector<Row> rows;
+    for (double dp : {5e-6, 1e-6}) {
+        s.particle = {dp, 1050.0, {3e9, 0.33, 0.05}};
+        const auto flow = make_flow_field(*s.flow, s.fiber->diameter);
+        const ParticleInFlow p = particle_in_flow(s, *flow);
+        FlightSolverSpec ref;
+        ref.rtol = 1e-12, ref.atol = 1e-14;
+        TrajectoryIntegrator ref_fl(*flow, p, ref);
+        const double phi_ref = limiting_trajectories(ref_fl, *flow, 1e-10).phi;
+        for (double rtol : {1e-4, 1e-6, 1e-8, 1e-10}) {
+            FlightSolverSpec sol;
+            sol.rtol = rtol, sol.atol = rtol * 1e-2;
+            TrajectoryIntegrator fl(*flow, p, sol);
+            const double phi = limiting_trajectories(fl, *flow, std::max(1e-10, 0.01 * rtol)).phi;
+            // seeds across the cell's upstream boundary: hits and misses
+            std::vector<double> times;
+            long steps = 0;
+            const double b = flow->inlet().y_max;
+            for (int k = 0; k < 41; ++k) {
+                const FlightState start = inlet_state(*flow, flow->velocity() * b * (k / 20.0 - 1.0) * 0.98);
+                int n = 0;
+                const auto t0 = std::chrono::steady_clock::now();
+                double el = 0.0;
+                do {
+                    steps += fl.fly(start).steps;
+                    ++n;
+                    el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+                } while (el < opt.min_seconds || n < 3);
+                times.push_back(1e6 * el / n);
+            }
+            std::sort(times.begin(), times.end());
+            rows.push_back({dp, rtol, times[times.size() / 2], phi, std::abs(phi - phi_ref), steps,
+                            fl.method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams"});
+            std::cerr << fmt::format("  d_p {:g} rtol {:g}: {:.3g} us\n", dp, rtol, times[times.size() / 2]);
+        }
+    }
+    if (!opt.csv.empty()) {
+        std::ofstream out(opt.csv);
+        if (!out) throw InputError(fmt::format("bench flight: cannot write --csv file '{}'", opt.csv));
+        out << "method,setting,median_time_us,max_error_e,max_error_vc,points\n";  // plot_work_precision.py columns
+        for (const Row& r : rows)
+            out << fmt::format("{} d_p={:g},rtol={:g},{:.6g},{:.6g},0,41\n", r.method, r.dp, r.rtol, r.median_us, r.phi_error);
+    }
+    if (opt.json) {
+        nlohmann::json j = nlohmann::json::array();
+        for (const Row& r : rows)
+            j.push_back({{"particle_diameter", r.dp}, {"rtol", r.rtol}, {"median_time_us", r.median_us}, {"phi", r.phi},
+                         {"phi_error", r.phi_error}, {"integrator", r.method}});
+        std::cout << j.dump(2) << '\n';
+        return 0;
+    }
+    std::cout << "fiberstick bench flight: Kuwabara cell (solidity 0.05), 20 um fiber, U0 = 1 m/s, rho_p = 1050;\n"
+                 "median time per trajectory over 41 seeds across the cell; phi error against rtol 1e-12.\n\n";
+    std::cout << fmt::format("{:>8} {:>8} {:>12} {:>18} {:>14} {:>12}\n", "d_p", "rtol", "integrator", "median µs/flight", "phi", "phi error");
+    for (const Row& r : rows)
+        std::cout << fmt::format("{:>8.3g} {:>8.0e} {:>12} {:>18.4g} {:>14.9f} {:>12.2e}\n", r.dp, r.rtol, r.method, r.median_us, r.phi, r.phi_error);
+    return 0;
+}
+
+}  // namespace fiberstick::app

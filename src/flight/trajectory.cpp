@@ -1,0 +1,241 @@
+#include "flight/trajectory.hpp"
+
+#include "core/errors.hpp"
+
+#include <fmt/format.h>
+
+#include <array>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace fiberstick::flight {
+
+const char* to_string(FlightEnd e) {
+    switch (e) {
+        case FlightEnd::fiber_contact: return "fiber_contact";
+        case FlightEnd::outlet: return "outlet";
+        case FlightEnd::time_limit: return "time_limit";
+    }
+    return "?";
+}
+
+ParticleInFlow particle_in_flow(const Scene& s, const FlowField& flow) {
+    if (!s.flow || !s.fiber) throw InputError(fmt::format("{}: a flight needs the [fiber] and [flow] tables", s.source));
+    const FlowSpec& f = *s.flow;
+    ParticleInFlow p;
+    const double d = s.particle.diameter, rho = s.particle.density;
+    p.radius = 0.5 * d;
+    p.mass = rho * std::numbers::pi * d * d * d / 6.0;
+    // Cunningham slip correction, Davies (1945) constants (flow.md section 3)
+    const double kn = 2.0 * f.mean_free_path / d;
+    p.cunningham = 1.0 + kn * (1.257 + 0.400 * std::exp(-1.10 / kn));
+    p.relaxation_time = rho * d * d * p.cunningham / (18.0 * f.viscosity);
+    const double a = flow.fiber_radius(), U = flow.velocity();
+    p.stokes_radius = p.relaxation_time * U / a;
+    p.stokes_diameter = 0.5 * p.stokes_radius;
+    p.interception = d / (2.0 * a);
+    p.reynolds = f.gas_density * U * 2.0 * a / f.viscosity;
+    p.particle_reynolds_per_speed = f.gas_density * d * U / f.viscosity;
+    p.schiller_naumann = f.drag == DragLaw::schiller_naumann;
+    if (f.gravity) p.gravity_hat = Eigen::Vector3d((*f.gravity)[0], (*f.gravity)[1], (*f.gravity)[2]) * a / (U * U);
+    return p;
+}
+
+FlightState inlet_state(const FlowField& flow, double psi, double z) {
+    FlightState s;
+    const Eigen::Vector2d x = flow.inlet_point(psi);
+    const Eigen::Vector2d u = flow.sample(x).velocity;
+    s.position = Eigen::Vector3d(x.x(), x.y(), z);
+    s.velocity = Eigen::Vector3d(u.x(), u.y(), 0.0);
+    return s;
+}
+
+namespace {
+
+// Normalised polar state (s, phi, u_r, w[, Z, VZ]) about the fiber axis: s = rho - 1 is the gap
+// to the fiber surface in fiber radii, phi the angle from the upstream symmetry line
+// (X = -rho cos phi, Y = rho sin phi), u_r = d rho/dT, w = d phi/dT. The gap keeps its full
+// relative precision however close the particle comes (a Cartesian state loses it below
+// 1e-16 a_f), and phi = 0 holds the symmetry line exactly.
+struct FlightSystem final : sundials::OdeSystem {
+    const FlowField* flow = nullptr;
+    ParticleInFlow p;
+    std::size_t n = 4;
+    double a = 1.0, U = 1.0;  // fiber radius, U0
+    double R = 0.0;           // contact at s = R
+    bool cell = true;
+    double s_exit = 0.0, x_exit = 0.0, y_exit2 = 0.0;
+
+    std::size_t size() const override { return n; }
+
+    double drag_factor(const Eigen::Vector3d& w) const {
+        if (!p.schiller_naumann) return 1.0;
+        return 1.0 + 0.15 * std::pow(p.particle_reynolds_per_speed * w.norm(), 0.687);  // Schiller & Naumann (1933)
+    }
+    void rhs(double, const double* y, double* f) override {
+        const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
+        const Eigen::Vector2d er(-c, sn), ep(sn, c);
+        const Eigen::Vector2d V = y[2] * er + rho * y[3] * ep;
+        const Eigen::Vector2d u = flow->sample(Eigen::Vector2d(-rho * c * a, rho * sn * a)).velocity / U;
+        const Eigen::Vector3d w(u.x() - V.x(), u.y() - V.y(), n == 6 ? -y[5] : 0.0);
+        const double k = drag_factor(w) / p.stokes_radius;
+        const Eigen::Vector2d A = k * w.head<2>() + p.gravity_hat.head<2>();
+        f[0] = y[2];
+        f[1] = y[3];
+        f[2] = rho * y[3] * y[3] + A.dot(er);
+        f[3] = (A.dot(ep) - 2.0 * y[2] * y[3]) / rho;
+        if (n == 6) {
+            f[4] = y[5];
+            f[5] = k * w.z() + p.gravity_hat.z();
+        }
+    }
+    // Error weights: relative on the gap and on the radial velocity measured against the gap
+    // (u_r ~ s / time near the wall), so a gap that shrinks toward zero keeps its relative accuracy
+    // and can never cross zero by integration error alone.
+    double rtol = 1e-8, atol = 1e-10;
+    void error_weights(const double* y, double* w) override {
+        // floor: the flow itself is evaluated at Cartesian points, so gaps below ~1e-15 a_f carry
+        // no information (and, for R > 0, nothing below 1e-3 R matters for the contact)
+        const double gap = std::max(std::abs(y[0]), std::max(1e-3 * R, 1e-15));
+        w[0] = 1.0 / (rtol * gap);
+        w[1] = 1.0 / (rtol * std::abs(y[1]) + atol);
+        w[2] = 1.0 / (rtol * (std::abs(y[2]) + std::min(gap, 1.0)));
+        w[3] = 1.0 / (rtol * std::abs(y[3]) + atol);
+        for (std::size_t i = 4; i < n; ++i) w[i] = 1.0 / (rtol * std::abs(y[i]) + atol);
+    }
+    // g0: gap to contact (downward); g1: radial velocity (closest approach, upward); g2, g3: exits
+    std::size_t root_count() const override { return cell ? 3 : 4; }
+    void roots(double, const double* y, double* g) override {
+        g[0] = y[0] - R;
+        g[1] = y[2];
+        if (cell) {
+            g[2] = y[0] - s_exit;
+        } else {
+            const double rho = 1.0 + y[0];
+            g[2] = -rho * std::cos(y[1]) - x_exit;
+            const double Y = rho * std::sin(y[1]);
+            g[3] = Y * Y - y_exit2;
+        }
+    }
+};
+
+}  // namespace
+
+struct TrajectoryIntegrator::Impl {
+    FlightSystem sys;
+    FlightSolverSpec sol;
+    std::unique_ptr<sundials::Cvode> cv;
+    sundials::Method method;
+};
+
+TrajectoryIntegrator::TrajectoryIntegrator(const FlowField& flow, const ParticleInFlow& particle,
+                                           const FlightSolverSpec& solver)
+    : impl_(std::make_unique<Impl>()) {
+    FlightSystem& s = impl_->sys;
+    s.flow = &flow;
+    s.p = particle;
+    s.a = flow.fiber_radius();
+    s.U = flow.velocity();
+    s.n = particle.gravity_hat.z() != 0.0 ? 6 : 4;
+    s.R = particle.interception;
+    s.cell = flow.is_cell();
+    if (s.cell) {
+        s.s_exit = flow.cell_radius() / s.a - 1.0;
+    } else {
+        s.x_exit = flow.x_extent() / s.a;
+        s.y_exit2 = std::pow(flow.y_extent() / s.a, 2);
+    }
+    impl_->sol = solver;
+    // Stiff when the particle relaxes much faster than the flow changes (St_a small).
+    impl_->method = particle.stokes_radius < 0.05 ? sundials::Method::bdf : sundials::Method::adams;
+    impl_->cv = std::make_unique<sundials::Cvode>(
+        s, impl_->method, impl_->method == sundials::Method::bdf ? sundials::Iteration::newton : sundials::Iteration::fixed_point);
+    s.rtol = solver.rtol, s.atol = solver.atol;
+    impl_->cv->use_system_error_weights();
+    impl_->cv->set_max_steps(-1);
+    std::array<int, 4> dirs{-1, +1, +1, +1};
+    impl_->cv->set_root_directions(std::span<const int>(dirs.data(), s.root_count()));
+    impl_->cv->set_no_inactive_root_warn();
+    max_time = 1e4 * s.a / s.U;
+}
+
+TrajectoryIntegrator::~TrajectoryIntegrator() = default;
+
+sundials::Method TrajectoryIntegrator::method() const { return impl_->method; }
+
+FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<FlightState>* path) {
+    FlightSystem& s = impl_->sys;
+    sundials::Cvode& cv = *impl_->cv;
+    const double a = s.a, U = s.U, T = a / U;
+    auto to_state = [&](double t, std::span<const double> y) {
+        const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
+        const Eigen::Vector2d er(-c, sn), ep(sn, c);
+        const Eigen::Vector2d x = rho * a * Eigen::Vector2d(-c, sn), v = U * (y[2] * er + rho * y[3] * ep);
+        FlightState st;
+        st.position = Eigen::Vector3d(x.x(), x.y(), s.n == 6 ? y[4] * a : start.position.z());
+        st.velocity = Eigen::Vector3d(v.x(), v.y(), s.n == 6 ? y[5] * U : 0.0);
+        st.time = t * T;
+        return st;
+    };
+    const Eigen::Vector2d X0 = start.position.head<2>() / a, V0 = start.velocity.head<2>() / U;
+    const double rho0 = X0.norm(), phi0 = std::atan2(X0.y(), -X0.x());
+    const Eigen::Vector2d er0(-std::cos(phi0), std::sin(phi0)), ep0(std::sin(phi0), std::cos(phi0));
+    std::array<double, 6> y0{rho0 - 1.0, phi0, V0.dot(er0), V0.dot(ep0) / rho0, start.position.z() / a,
+                             start.velocity.z() / U};
+    std::array<double, 6> y_prev = y0;
+    double t_prev = start.time / T;
+    cv.set_max_step(0.0);
+    cv.set_stop_time(t_prev + max_time / T);
+    cv.reinit(t_prev, std::span<const double>(y0.data(), s.n));
+    FlightResult r;
+    r.method = impl_->method;
+    bool refining = false;  // re-flying the last step with small steps to find a grazing contact
+    long steps = 0;
+    for (;;) {
+        if (steps >= impl_->sol.max_steps)
+            throw NumericalError(fmt::format(
+                "flight: more than solver.flight.max_steps = {} steps at t = {:.6g} s; gap to the fiber {:.6g} m, "
+                "angle from the upstream axis {:.6g} rad, radial speed {:.6g} m/s",
+                impl_->sol.max_steps, cv.t() * T, cv.state()[0] * a, cv.state()[1], cv.state()[2] * U));
+        const sundials::Result res = cv.step(1e300);
+        ++steps;
+        const auto y = cv.state();
+        if (path) path->push_back(to_state(cv.t(), y));
+        auto finish = [&](FlightEnd end) {
+            r.end = end;
+            r.state = to_state(cv.t(), y);
+            const sundials::Stats st = cv.stats();
+            r.steps = steps, r.rhs_evals = st.rhs_evals, r.root_evals = st.root_evals;
+            if (end == FlightEnd::fiber_contact) {
+                r.normal = Eigen::Vector3d(-std::cos(y[1]), std::sin(y[1]), 0.0);
+                r.normal_speed = -y[2] * U;
+            }
+            return r;
+        };
+        if (res.status == sundials::Status::stop_time_reached) return finish(FlightEnd::time_limit);
+        if (res.root_found()) {
+            if (res.roots[0] < 0) return finish(FlightEnd::fiber_contact);
+            if (res.roots[1] > 0) {  // closest approach: below contact distance means a missed crossing
+                if (y[0] < s.R) {
+                    if (refining) {  // could not resolve the crossing: take the closest approach
+                        r.grazing = true;
+                        return finish(FlightEnd::fiber_contact);
+                    }
+                    // re-fly from the start of the step with steps small enough to see the crossing
+                    const double h = cv.t() - t_prev;
+                    cv.reinit(t_prev, std::span<const double>(y_prev.data(), s.n));
+                    cv.set_max_step(h / 16.0);
+                    refining = true;
+                    r.grazing = true;
+                    continue;
+                }
+            }
+            if (s.cell ? res.roots[2] > 0 : (res.roots[2] > 0 || res.roots[3] > 0)) return finish(FlightEnd::outlet);
+        }
+        t_prev = cv.t();
+        std::copy(y.begin(), y.end(), y_prev.begin());
+    }
+}
+
+}  // namespace fiberstick::flight

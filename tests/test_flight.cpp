@@ -1,0 +1,184 @@
+// Particle flight: closed forms of drag relaxation and settling, the potential-flow critical
+// Stokes number, interception at vanishing St, stream-function conservation, grazing contacts,
+// robustness over St, reproducible seeding.
+#include "core/scene.hpp"
+#include "flight/efficiency.hpp"
+#include "flight/flow_field.hpp"
+#include "flight/trajectory.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace fiberstick;
+using namespace fiberstick::flight;
+
+namespace {
+
+constexpr double kFiber = 20e-6;  // m
+constexpr double kU = 1.0;        // m/s
+
+FlowSpec flow_of(FlowModel model) {
+    FlowSpec f;
+    f.model = model;
+    f.velocity = kU;
+    f.solidity = 0.05;
+    f.gravity.reset();
+    return f;
+}
+
+// A particle with a prescribed St_a and R (point particles: R = 0), no gravity.
+ParticleInFlow particle(double stokes_radius, double interception, Eigen::Vector3d gravity_hat = Eigen::Vector3d::Zero()) {
+    ParticleInFlow p;
+    p.stokes_radius = stokes_radius;
+    p.stokes_diameter = 0.5 * stokes_radius;
+    p.interception = interception;
+    p.relaxation_time = stokes_radius * 0.5 * kFiber / kU;
+    p.radius = interception * 0.5 * kFiber;
+    p.gravity_hat = gravity_hat;
+    return p;
+}
+
+FlightSolverSpec tight(double rtol = 1e-10) {
+    FlightSolverSpec s;
+    s.rtol = rtol;
+    s.atol = rtol * 1e-2;
+    s.max_steps = 10000000;
+    return s;
+}
+
+}  // namespace
+
+TEST(Flight, DragRelaxationInUniformFlow) {
+    const auto flow = make_flow_field(flow_of(FlowModel::uniform), kFiber);
+    const ParticleInFlow p = particle(0.7, 0.0);
+    TrajectoryIntegrator fl(*flow, p, tight());
+    FlightState s = inlet_state(*flow, 0.5 * kU * kFiber);  // off the fiber's path
+    s.velocity = Eigen::Vector3d(0.2 * kU, 0.3 * kU, 0.0);
+    const Eigen::Vector3d x0 = s.position, v0 = s.velocity, u(kU, 0.0, 0.0);
+    std::vector<FlightState> path;
+    const FlightResult r = fl.fly(s, &path);
+    EXPECT_EQ(r.end, FlightEnd::outlet);
+    ASSERT_GT(path.size(), 10u);
+    const double tau = p.relaxation_time;
+    for (const FlightState& q : path) {
+        // v = u + (v0 - u) e^(-t/tau); x = x0 + u t + (v0 - u) tau (1 - e^(-t/tau))
+        const double e = std::exp(-q.time / tau);
+        const Eigen::Vector3d v = u + (v0 - u) * e, x = x0 + u * q.time + (v0 - u) * tau * (1 - e);
+        EXPECT_NEAR((q.velocity - v).norm(), 0.0, 1e-8 * kU) << q.time;
+        EXPECT_NEAR((q.position - x).norm(), 0.0, 1e-8 * kFiber) << q.time;
+    }
+}
+
+TEST(Flight, GravitationalSettlingReachesTauG) {
+    const auto flow = make_flow_field(flow_of(FlowModel::uniform), kFiber);
+    // a strong body force (a centrifuge's) so that the settling speed tau g = 0.3 U0 stands well
+    // above the solver's absolute tolerance
+    const double St = 0.4, g = 0.3 * kU / (St * 0.5 * kFiber / kU);
+    const ParticleInFlow p = particle(St, 0.0, Eigen::Vector3d(0.0, -g * 0.5 * kFiber / (kU * kU), 0.0));
+    TrajectoryIntegrator fl(*flow, p, tight());
+    std::vector<FlightState> path;
+    fl.fly(inlet_state(*flow, 3.0 * kU * kFiber), &path);
+    const double tau = p.relaxation_time;
+    for (const FlightState& q : path)  // v_y = -tau g (1 - e^(-t/tau)), from rest in y
+        EXPECT_NEAR(q.velocity.y(), -tau * g * (1 - std::exp(-q.time / tau)), 1e-8 * tau * g + 1e-14);
+    EXPECT_GT(path.back().time, 3 * tau);  // reached the terminal speed
+}
+
+TEST(Flight, PotentialFlowCriticalStokesNumberIsOneEighth) {
+    // Point particles on the symmetry line touch the fiber only above St_a = 1/8 (flow.md section 2).
+    // Just above 1/8 the particle spirals in with an amplitude ~exp(-pi / (2 St w)), w the slow
+    // frequency: at St = 0.126 it reaches the wall ~1e-12 U0 fast, at 1.001/8 ~exp(-100). With the
+    // flow evaluated at Cartesian points the gap is resolved to ~1e-15 a_f, which brackets the
+    // critical value to within 4% (0.12 / 0.13), not 1e-3.
+    const auto flow = make_flow_field(flow_of(FlowModel::potential), kFiber);
+    // Below the critical St the particle creeps toward the stagnation point and never reaches
+    // the wall (the gap keeps its relative accuracy); above it, it arrives with a finite speed.
+    auto hits = [&](double St) {
+        TrajectoryIntegrator fl(*flow, particle(St, 0.0), tight());
+        const FlightResult r = fl.fly(inlet_state(*flow, 0.0));
+        EXPECT_EQ(r.state.position.y(), 0.0);  // the symmetry line is kept exactly
+        return r.end == FlightEnd::fiber_contact && r.normal_speed > 0.0;
+    };
+    EXPECT_TRUE(hits(0.13));
+    EXPECT_FALSE(hits(0.12));
+    EXPECT_FALSE(hits(0.125 * (1 - 1e-3)));  // below: never reaches the wall with a finite speed
+    EXPECT_TRUE(hits(0.2));
+    EXPECT_FALSE(hits(0.1));
+}
+
+TEST(Flight, InterceptionAtVanishingStokesNumber) {
+    // phi -> F(1 + R) as St -> 0 (flow.md section 4)
+    for (FlowModel m : {FlowModel::kuwabara, FlowModel::happel}) {
+        const auto flow = make_flow_field(flow_of(m), kFiber);
+        for (double R : {0.05, 0.2}) {
+            TrajectoryIntegrator fl(*flow, particle(1e-7, R), tight(1e-11));
+            EXPECT_EQ(fl.method(), sundials::Method::bdf);
+            const LimitingTrajectories lim = limiting_trajectories(fl, *flow, 1e-9);
+            ASSERT_TRUE(lim.any_hit);
+            EXPECT_NEAR(lim.phi, flow->interception_efficiency(R), 1e-4 * flow->interception_efficiency(R)) << R;
+            EXPECT_NEAR(lim.psi_upper, -lim.psi_lower, 1e-8 * kU * kFiber);  // symmetric without gravity
+        }
+    }
+}
+
+TEST(Flight, TracerStaysOnItsStreamline) {
+    const auto flow = make_flow_field(flow_of(FlowModel::kuwabara), kFiber);
+    TrajectoryIntegrator fl(*flow, particle(1e-9, 0.0), tight(1e-12));
+    for (double psi : {0.05, 0.3, 1.5}) {
+        std::vector<FlightState> path;
+        const double psi0 = psi * kU * 0.5 * kFiber;
+        const FlightResult r = fl.fly(inlet_state(*flow, psi0), &path);
+        EXPECT_EQ(r.end, FlightEnd::outlet) << psi;
+        double drift = 0.0;
+        for (const FlightState& q : path)
+            drift = std::max(drift, std::abs(flow->stream_function(q.position.head<2>()) - psi0));
+        EXPECT_LE(drift, 1e-8 * kU * 0.5 * kFiber) << psi;
+    }
+}
+
+TEST(Flight, GrazingContactInsideOneStepIsFound) {
+    // Uniform flow: straight lines. A line passing 1e-6 a_f inside the contact distance crosses
+    // the contact circle twice within one (long) step; the closest-approach root catches it.
+    const auto flow = make_flow_field(flow_of(FlowModel::uniform), kFiber);
+    const double R = 0.1, a = 0.5 * kFiber;
+    TrajectoryIntegrator fl(*flow, particle(1.0, R), tight(1e-8));
+    const FlightResult in = fl.fly(inlet_state(*flow, kU * (1 + R) * a * (1 - 1e-6)));
+    EXPECT_EQ(in.end, FlightEnd::fiber_contact);
+    EXPECT_NEAR(in.state.position.head<2>().norm(), (1 + R) * a, 1e-6 * a);
+    const FlightResult out = fl.fly(inlet_state(*flow, kU * (1 + R) * a * (1 + 1e-6)));
+    EXPECT_EQ(out.end, FlightEnd::outlet);
+}
+
+TEST(Flight, WideRangeOfStokesNumbersAndSeedsRunWithoutFailure) {
+    const auto flow = make_flow_field(flow_of(FlowModel::kuwabara), kFiber);
+    const double b = flow->inlet().y_max;
+    for (double St : {1e-4, 1e-2, 0.1, 1.0, 10.0, 1e3})
+        for (double R : {0.0, 0.1}) {
+            TrajectoryIntegrator fl(*flow, particle(St, R), FlightSolverSpec{});
+            for (double y : {0.0, 1e-12 * b, -0.3 * b, 0.9 * b, 0.999999 * b}) {
+                FlightResult r;
+                ASSERT_NO_THROW(r = fl.fly(inlet_state(*flow, kU * y))) << St << " " << y;
+                EXPECT_TRUE(r.state.position.allFinite());
+            }
+        }
+}
+
+TEST(Flight, MonteCarloIsReproducibleAcrossThreadCounts) {
+    const auto flow = make_flow_field(flow_of(FlowModel::kuwabara), kFiber);
+    const ParticleInFlow p = particle(1.0, 0.1);
+    const double w = 3.0 * 0.5 * kFiber;
+    const MonteCarloEfficiency one = monte_carlo_efficiency(*flow, p, FlightSolverSpec{}, 400, 7, w, 1);
+    const MonteCarloEfficiency two = monte_carlo_efficiency(*flow, p, FlightSolverSpec{}, 400, 7, w, 2);
+    EXPECT_EQ(one.hits, two.hits);
+    EXPECT_EQ(one.phi, two.phi);
+    // and agrees with the limiting trajectories within its interval
+    TrajectoryIntegrator fl(*flow, p, FlightSolverSpec{});
+    const LimitingTrajectories lim = limiting_trajectories(fl, *flow);
+    EXPECT_GE(lim.phi, one.ci_low);
+    EXPECT_LE(lim.phi, one.ci_high);
+    // the counter-based draws are uniform on [0, 1)
+    double mean = 0.0;
+    for (int k = 0; k < 100000; ++k) mean += counter_uniform(3, k) / 100000.0;
+    EXPECT_NEAR(mean, 0.5, 3e-3);
+}
