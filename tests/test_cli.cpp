@@ -88,7 +88,7 @@ TEST(Cli, RestitutionCsv) {
 }
 
 TEST(Cli, EveryExampleSceneRuns) {
-    for (const char* s : {"default.toml", "silica_on_polymer_fiber.toml", "hertz_check.toml"}) {
+    for (const char* s : {"default.toml", "silica_on_polymer_fiber.toml", "hertz_check.toml"}) {  // impact scenes
         const CliRun r = run("impact " + scene(s) + " --json");
         EXPECT_EQ(r.code, 0) << s << "\n" << r.out;
     }
@@ -134,4 +134,42 @@ TEST(Cli, HelpAndVersion) {
         EXPECT_EQ(r.code, 0) << c;
         EXPECT_NE(r.out.find("--set"), std::string::npos) << c;
     }
+}
+
+TEST(Cli, EfficiencyJsonHasTheDocumentedKeys) {
+    const CliRun r = run("efficiency " + scene("kuwabara_fiber.toml") + " --json --set injection.count=200 --threads 2");
+    ASSERT_EQ(r.code, 0) << r.out;
+    const auto j = nlohmann::json::parse(r.out);
+    for (const char* k : {"phi", "phi_ci", "stokes_diameter", "stokes_radius", "interception", "reynolds", "method"})
+        EXPECT_TRUE(j.contains(k)) << k;
+    EXPECT_NEAR(j["stokes_radius"].get<double>(), 2.0 * j["stokes_diameter"].get<double>(), 1e-12);
+    EXPECT_NEAR(j["interception"].get<double>(), 0.25, 1e-12);
+    const double phi = j["phi"].get<double>();
+    EXPECT_GT(phi, 0.0);
+    EXPECT_LE(j["phi_ci"][0].get<double>(), phi + 0.05);
+    // the thread count never changes a result
+    const CliRun one = run("efficiency " + scene("kuwabara_fiber.toml") + " --json --set injection.count=200 --threads 1");
+    EXPECT_EQ(nlohmann::json::parse(one.out)["hits"], j["hits"]);
+}
+
+TEST(Cli, TrajectoryCsv) {
+    const std::string csv = ::testing::TempDir() + "fiberstick_trajectory.csv";
+    const CliRun r = run("trajectory " + scene("kuwabara_fiber.toml") + " --y0 5e-6 --csv " + csv);
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find("fiber_contact"), std::string::npos) << r.out;
+    std::ifstream in(csv);
+    std::string header;
+    std::getline(in, header);
+    EXPECT_EQ(header, "t,x,y,z,vx,vy,vz");
+}
+
+TEST(Cli, FlightInputErrorsExitTwo) {
+    EXPECT_EQ(run("efficiency " + scene("default.toml")).code, 2);  // no [fiber]/[flow]
+    const CliRun lamb = run("efficiency " + scene("kuwabara_fiber.toml") + " --set flow.model=lamb --set flow.velocity=5");
+    EXPECT_EQ(lamb.code, 2) << lamb.out;
+    EXPECT_NE(lamb.out.find("lamb"), std::string::npos) << lamb.out;
+    const CliRun sol = run("efficiency " + scene("kuwabara_fiber.toml") + " --set flow.solidity=0.7");
+    EXPECT_EQ(sol.code, 2) << sol.out;
+    EXPECT_NE(sol.out.find("flow.solidity"), std::string::npos) << sol.out;
+    EXPECT_EQ(run("trajectory " + scene("kuwabara_fiber.toml") + " --y0 1").code, 2);
 }
