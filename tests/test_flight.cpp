@@ -88,9 +88,8 @@ TEST(Flight, GravitationalSettlingReachesTauG) {
 TEST(Flight, PotentialFlowCriticalStokesNumberIsOneEighth) {
     // Point particles on the symmetry line touch the fiber only above St_a = 1/8 (flow.md section 2).
     // Just above 1/8 the particle spirals in with an amplitude ~exp(-pi / (2 St w)), w the slow
-    // frequency: at St = 0.126 it reaches the wall ~1e-12 U0 fast, at 1.001/8 ~exp(-100). With the
-    // flow evaluated at Cartesian points the gap is resolved to ~1e-15 a_f, which brackets the
-    // critical value to within 4% (0.12 / 0.13), not 1e-3.
+    // frequency (~exp(-100) a_f at 1.001/8): the polar gap state and the analytic field's polar
+    // samples resolve it.
     const auto flow = make_flow_field(flow_of(FlowModel::potential), kFiber);
     // Below the critical St the particle creeps toward the stagnation point and never reaches
     // the wall (the gap keeps its relative accuracy); above it, it arrives with a finite speed.
@@ -100,9 +99,8 @@ TEST(Flight, PotentialFlowCriticalStokesNumberIsOneEighth) {
         EXPECT_EQ(r.state.position.y(), 0.0);  // the symmetry line is kept exactly
         return r.end == FlightEnd::fiber_contact && r.normal_speed > 0.0;
     };
-    EXPECT_TRUE(hits(0.13));
-    EXPECT_FALSE(hits(0.12));
-    EXPECT_FALSE(hits(0.125 * (1 - 1e-3)));  // below: never reaches the wall with a finite speed
+    EXPECT_TRUE(hits(0.125 * (1 + 1e-3)));
+    EXPECT_FALSE(hits(0.125 * (1 - 1e-3)));
     EXPECT_TRUE(hits(0.2));
     EXPECT_FALSE(hits(0.1));
 }
@@ -181,4 +179,31 @@ TEST(Flight, MonteCarloIsReproducibleAcrossThreadCounts) {
     double mean = 0.0;
     for (int k = 0; k < 100000; ++k) mean += counter_uniform(3, k) / 100000.0;
     EXPECT_NEAR(mean, 0.5, 3e-3);
+}
+
+TEST(Flight, PolarSamplesAgreeWithTheCartesianField) {
+    for (FlowModel m : {FlowModel::uniform, FlowModel::potential, FlowModel::kuwabara, FlowModel::happel, FlowModel::lamb}) {
+        FlowSpec f = flow_of(m);
+        if (m == FlowModel::lamb) f.velocity = 0.5;  // Re < 3
+        const auto flow = make_flow_field(f, kFiber);
+        const double U = flow->velocity();
+        for (double s : {1e-6, 1e-3, 0.2, 1.5})
+            for (double phi : {0.0, 0.3, 1.6, 3.0, -2.2}) {
+                const PolarFlowSample a = flow->sample_polar(s, phi), b = flow->FlowField::sample_polar(s, phi);
+                EXPECT_NEAR(a.ur, b.ur, 1e-10 * U) << to_string(m) << " " << s << " " << phi;
+                EXPECT_NEAR(a.uphi, b.uphi, 1e-10 * U);
+                EXPECT_NEAR(a.dur_ds, b.dur_ds, 1e-8 * U);
+                EXPECT_NEAR(a.dur_dphi, b.dur_dphi, 1e-8 * U);
+                EXPECT_NEAR(a.duphi_ds, b.duphi_ds, 1e-8 * U);
+                EXPECT_NEAR(a.duphi_dphi, b.duphi_dphi, 1e-8 * U);
+            }
+        // near the wall the polar form keeps relative accuracy: u_r ~ s^2 (viscous) or ~ s (potential)
+        const double ur = flow->sample_polar(1e-12, 0.0).ur;
+        if (m == FlowModel::potential) {
+            EXPECT_NEAR(ur / (-2e-12 * U), 1.0, 1e-6);
+        }
+        if (m == FlowModel::kuwabara) {
+            EXPECT_LT(ur, 0.0);
+        }
+    }
 }

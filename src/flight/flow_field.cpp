@@ -150,6 +150,29 @@ public:
         return in;
     }
 
+    // psi = U0 a F(rho) sin(theta), theta = pi - phi: u_r = -U0 F/rho cos(phi), u_phi = U0 F' sin(phi).
+    // F(1 + s) and F'(1 + s) are summed as differences from their values at the wall, term by
+    // term in s (log1p, expanded powers), so they keep full relative accuracy as s -> 0.
+    PolarFlowSample sample_polar(double gap, double phi) const override {
+        const double U = velocity(), s = gap, rho = 1.0 + s, c = std::cos(phi), sn = std::sin(phi);
+        const double l1p = std::log1p(s);
+        // F(1) and F'(1) at the wall (0 for the viscous fields, 0 and 2 for potential flow)
+        double F1 = c_.m + c_.one + c_.cube, dF1 = -c_.m + c_.one + 3.0 * c_.cube + c_.log;
+        if (std::abs(F1) < 1e-12 && std::abs(dF1) < 1e-12) F1 = dF1 = 0.0;  // no-slip: exactly 0 at the wall
+        double F = F1 - c_.m * s / rho + c_.one * s + c_.cube * s * (3.0 + s * (3.0 + s));
+        double dF = dF1 + c_.m * s * (2.0 + s) / (rho * rho) + 3.0 * c_.cube * s * (2.0 + s);
+        if (has_log_) F += c_.log * rho * l1p, dF += c_.log * l1p;
+        const double d2F = 2.0 * c_.m / (rho * rho * rho) + 6.0 * c_.cube * rho + (has_log_ ? c_.log / rho : 0.0);
+        PolarFlowSample p;
+        p.ur = -U * F / rho * c;
+        p.uphi = U * dF * sn;
+        p.dur_ds = -U * c * (dF / rho - F / (rho * rho));
+        p.dur_dphi = U * F / rho * sn;
+        p.duphi_ds = U * d2F * sn;
+        p.duphi_dphi = U * dF * c;
+        return p;
+    }
+
     Eigen::Vector2d inlet_point(double psi) const override {
         const double U = velocity();
         if (d_.cell) {  // psi = U0 b sin(theta) = U0 y on r = b
@@ -742,6 +765,23 @@ std::unique_ptr<FlowField> make_flow_field(const FlowSpec& flow, double fiber_di
         return std::make_unique<GridField>(flow.file, a, U);
     }
     throw InputError(fmt::format("flow.model = {} is not a known flow model", static_cast<int>(flow.model)));
+}
+
+
+PolarFlowSample FlowField::sample_polar(double gap, double phi) const {
+    const double a = fiber_radius(), rho = 1.0 + gap, c = std::cos(phi), sn = std::sin(phi);
+    const Eigen::Vector2d er(-c, sn), ep(sn, c);
+    const FlowSample f = sample(Eigen::Vector2d(-rho * c * a, rho * sn * a));
+    // d/ds moves along e_r by a_f; d/dphi along e_phi by rho a_f; e_r' = e_phi, e_phi' = -e_r
+    const Eigen::Vector2d du_ds = f.gradient * er * a, du_dphi = f.gradient * ep * (rho * a);
+    PolarFlowSample p;
+    p.ur = f.velocity.dot(er);
+    p.uphi = f.velocity.dot(ep);
+    p.dur_ds = du_ds.dot(er);
+    p.duphi_ds = du_ds.dot(ep);
+    p.dur_dphi = du_dphi.dot(er) + f.velocity.dot(ep);
+    p.duphi_dphi = du_dphi.dot(ep) - f.velocity.dot(er);
+    return p;
 }
 
 }  // namespace fiberstick::flight

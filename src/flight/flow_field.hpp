@@ -17,6 +17,14 @@ struct FlowSample {
     double vorticity;          // d u_y/dx - d u_x/dy, 1/s
 };
 
+// The flow in the polar frame of the trajectory: gap s = r/a_f - 1 to the fiber surface and the
+// angle phi from the upstream symmetry line (x = -r cos phi, y = r sin phi); radial and angular
+// velocity components (m/s) and their derivatives with respect to s and phi.
+struct PolarFlowSample {
+    double ur = 0.0, uphi = 0.0;
+    double dur_ds = 0.0, dur_dphi = 0.0, duphi_ds = 0.0, duphi_dphi = 0.0;
+};
+
 // Where particles enter: a line upstream of the fiber across which the flux is seeded.
 //   cell models: the upstream half of the cell boundary r = b (there psi = U0 b sin(theta));
 //   open fields (uniform, potential, lamb, grid): the plane x = x_inlet.
@@ -32,6 +40,10 @@ public:
     virtual ~FlowField() = default;
     virtual std::string name() const = 0;
     virtual FlowSample sample(const Eigen::Vector2d& x) const = 0;
+    // The same in the polar frame. The default projects sample(); analytic fields override it with
+    // forms that keep full relative accuracy as s -> 0 (a Cartesian point cannot resolve gaps
+    // below ~1e-16 a_f).
+    virtual PolarFlowSample sample_polar(double gap, double phi) const;
     virtual double stream_function(const Eigen::Vector2d& x) const = 0;  // m^2/s; psi = U0 y far upstream
     // Inside the flow domain (cell: r <= b; open fields: within the box the field is valid in).
     // The fiber itself (r < a_f) counts as inside: contact is the trajectory's business.

@@ -69,35 +69,83 @@ struct FlightSystem final : sundials::OdeSystem {
 
     std::size_t size() const override { return n; }
 
-    double drag_factor(const Eigen::Vector3d& w) const {
-        if (!p.schiller_naumann) return 1.0;
-        return 1.0 + 0.15 * std::pow(p.particle_reynolds_per_speed * w.norm(), 0.687);  // Schiller & Naumann (1933)
+    // Drag factor f(Re_p) and, when asked, its gradient with respect to the slip w (polar components).
+    double drag_factor(const Eigen::Vector3d& w, Eigen::Vector3d* dfdw = nullptr) const {
+        if (!p.schiller_naumann) {
+            if (dfdw) dfdw->setZero();
+            return 1.0;
+        }
+        const double speed = w.norm(), re = p.particle_reynolds_per_speed * speed;
+        if (dfdw) {  // d/dw of 0.15 Re^0.687
+            dfdw->setZero();
+            if (speed > 0) *dfdw = w * (0.15 * 0.687 * std::pow(re, -0.313) * p.particle_reynolds_per_speed / speed);
+        }
+        return 1.0 + 0.15 * std::pow(re, 0.687);  // Schiller & Naumann (1933)
+    }
+    // slip (fluid minus particle velocity) in the polar basis (e_r, e_phi, e_z), normalised
+    Eigen::Vector3d slip(const double* y, const PolarFlowSample& u) const {
+        return Eigen::Vector3d(u.ur / U - y[2], u.uphi / U - (1.0 + y[0]) * y[3], n == 6 ? -y[5] : 0.0);
     }
     void rhs(double, const double* y, double* f) override {
         const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
-        const Eigen::Vector2d er(-c, sn), ep(sn, c);
-        const Eigen::Vector2d V = y[2] * er + rho * y[3] * ep;
-        const Eigen::Vector2d u = flow->sample(Eigen::Vector2d(-rho * c * a, rho * sn * a)).velocity / U;
-        const Eigen::Vector3d w(u.x() - V.x(), u.y() - V.y(), n == 6 ? -y[5] : 0.0);
+        const PolarFlowSample u = flow->sample_polar(y[0], y[1]);
+        const Eigen::Vector3d w = slip(y, u);
         const double k = drag_factor(w) / p.stokes_radius;
-        const Eigen::Vector2d A = k * w.head<2>() + p.gravity_hat.head<2>();
+        const double Gr = -p.gravity_hat.x() * c + p.gravity_hat.y() * sn;  // G . e_r
+        const double Gp = p.gravity_hat.x() * sn + p.gravity_hat.y() * c;   // G . e_phi
         f[0] = y[2];
         f[1] = y[3];
-        f[2] = rho * y[3] * y[3] + A.dot(er);
-        f[3] = (A.dot(ep) - 2.0 * y[2] * y[3]) / rho;
+        f[2] = rho * y[3] * y[3] + k * w[0] + Gr;
+        f[3] = (k * w[1] + Gp - 2.0 * y[2] * y[3]) / rho;
         if (n == 6) {
             f[4] = y[5];
-            f[5] = k * w.z() + p.gravity_hat.z();
+            f[5] = k * w[2] + p.gravity_hat.z();
         }
+    }
+    // Analytic Jacobian (chain rule through the flow's polar derivatives; CVODE BDF uses it).
+    bool has_jacobian() const override { return true; }
+    void jacobian(double, const double* y, const double*, double* J) override {
+        const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
+        const PolarFlowSample u = flow->sample_polar(y[0], y[1]);
+        const Eigen::Vector3d w = slip(y, u);
+        Eigen::Vector3d dfdw;
+        const double fd = drag_factor(w, &dfdw);
+        // d(f w / St)/dw
+        const Eigen::Matrix3d M = (fd * Eigen::Matrix3d::Identity() + w * dfdw.transpose()) / p.stokes_radius;
+        // dw/dq for q = (s, phi, u_r, w_ang, z, vz)
+        Eigen::Matrix<double, 3, 6> dw = Eigen::Matrix<double, 3, 6>::Zero();
+        dw(0, 0) = u.dur_ds / U, dw(0, 1) = u.dur_dphi / U, dw(0, 2) = -1.0;
+        dw(1, 0) = u.duphi_ds / U - y[3], dw(1, 1) = u.duphi_dphi / U, dw(1, 3) = -rho;
+        dw(2, 5) = -1.0;
+        Eigen::Matrix<double, 3, 6> dA = M * dw;  // d(drag acceleration)/dq
+        const double Gr = -p.gravity_hat.x() * c + p.gravity_hat.y() * sn, Gp = p.gravity_hat.x() * sn + p.gravity_hat.y() * c;
+        dA(0, 1) += Gp;   // d(G.e_r)/dphi = G.e_phi
+        dA(1, 1) -= Gr;   // d(G.e_phi)/dphi = -G.e_r
+        const double Aphi = fd * w[1] / p.stokes_radius + Gp;
+        const std::size_t N = n;
+        auto Jat = [&](std::size_t i, std::size_t j) -> double& { return J[i + j * N]; };
+        Jat(0, 2) = 1.0;
+        Jat(1, 3) = 1.0;
+        for (std::size_t j = 0; j < N; ++j) {
+            Jat(2, j) = dA(0, j);
+            Jat(3, j) = dA(1, j) / rho;
+            if (N == 6) Jat(5, j) = dA(2, j);
+        }
+        Jat(2, 0) += y[3] * y[3];
+        Jat(2, 3) += 2.0 * rho * y[3];
+        Jat(3, 0) -= (Aphi - 2.0 * y[2] * y[3]) / (rho * rho);
+        Jat(3, 2) -= 2.0 * y[3] / rho;
+        Jat(3, 3) -= 2.0 * y[2] / rho;
+        if (N == 6) Jat(4, 5) = 1.0;
     }
     // Error weights: relative on the gap and on the radial velocity measured against the gap
     // (u_r ~ s / time near the wall), so a gap that shrinks toward zero keeps its relative accuracy
     // and can never cross zero by integration error alone.
     double rtol = 1e-8, atol = 1e-10;
     void error_weights(const double* y, double* w) override {
-        // floor: the flow itself is evaluated at Cartesian points, so gaps below ~1e-15 a_f carry
-        // no information (and, for R > 0, nothing below 1e-3 R matters for the contact)
-        const double gap = std::max(std::abs(y[0]), std::max(1e-3 * R, 1e-15));
+        // floor: for R > 0 nothing below 1e-3 R matters for the contact; point particles (R = 0)
+        // keep relative accuracy all the way (the analytic fields' polar samples allow it)
+        const double gap = std::max(std::abs(y[0]), R > 0.0 ? 1e-3 * R : 1e-250);
         w[0] = 1.0 / (rtol * gap);
         w[1] = 1.0 / (rtol * std::abs(y[1]) + atol);
         w[2] = 1.0 / (rtol * (std::abs(y[2]) + std::min(gap, 1.0)));
@@ -214,6 +262,9 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             return r;
         };
         if (res.status == sundials::Status::stop_time_reached) return finish(FlightEnd::time_limit);
+        // a point particle creeping into the stagnation point: it would reach the wall only as
+        // t -> infinity (below the critical Stokes number); the gap is down to ~1e-200 a_f
+        if (s.R == 0.0 && y[0] > 0.0 && y[0] < 1e-200) return finish(FlightEnd::time_limit);
         if (res.root_found()) {
             if (res.roots[0] < 0) return finish(FlightEnd::fiber_contact);
             if (res.roots[1] > 0) {  // closest approach: below contact distance means a missed crossing
