@@ -207,3 +207,36 @@ TEST(Flight, PolarSamplesAgreeWithTheCartesianField) {
         }
     }
 }
+
+TEST(Flight, DepositedParticlesAreHitAndGrazed) {
+    // Uniform flow (straight lines): a deposited sphere upstream of the fiber, off its axis.
+    const auto flow = make_flow_field(flow_of(FlowModel::uniform), kFiber);
+    const double a = 0.5 * kFiber, R = 0.1, rp = R * a, ro = 0.15 * a;
+    ObstacleList deposit;
+    deposit.spheres.push_back({Eigen::Vector3d(-4.0 * a, 3.0 * a, 0.2 * a), ro, 17});
+    deposit.spheres.push_back({Eigen::Vector3d(-2.0 * a, -5.0 * a, 0.0), ro, 18});
+    TrajectoryIntegrator fl(*flow, particle(1.0, R), tight(1e-9));
+    fl.set_obstacles(&deposit);
+    auto start = [&](double y, double z) {
+        FlightState s = inlet_state(*flow, kU * y);
+        s.position.z() = z;
+        return s;
+    };
+    // head-on: the particle stops at the sphere, touching it (|x - c| = r_p + r_o)
+    const FlightResult hit = fl.fly(start(3.0 * a, 0.2 * a));
+    ASSERT_EQ(hit.end, FlightEnd::deposit_contact);
+    EXPECT_EQ(hit.obstacle.id, 17);
+    EXPECT_NEAR((hit.state.position - deposit.spheres[0].center).norm(), rp + ro, 1e-7 * a);
+    EXPECT_NEAR(hit.normal.x(), -1.0, 1e-9);
+    EXPECT_NEAR(hit.normal_speed, kU, 1e-6 * kU);
+    // just inside the contact distance in z (a graze), and just outside
+    const double d = rp + ro;
+    EXPECT_EQ(fl.fly(start(3.0 * a, 0.2 * a + d * (1 - 1e-6))).end, FlightEnd::deposit_contact);
+    EXPECT_EQ(fl.fly(start(3.0 * a, 0.2 * a + d * (1 + 1e-6))).end, FlightEnd::outlet);
+    // the fiber is still there behind, and the other sphere is hit too
+    EXPECT_EQ(fl.fly(start(0.0, 0.0)).end, FlightEnd::fiber_contact);
+    EXPECT_EQ(fl.fly(start(-5.0 * a, 0.0)).obstacle.id, 18);
+    // without obstacles the same flight passes
+    fl.set_obstacles(nullptr);
+    EXPECT_EQ(fl.fly(start(3.0 * a, 0.2 * a)).end, FlightEnd::outlet);
+}

@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -14,6 +15,7 @@ namespace fiberstick::flight {
 const char* to_string(FlightEnd e) {
     switch (e) {
         case FlightEnd::fiber_contact: return "fiber_contact";
+        case FlightEnd::deposit_contact: return "deposit_contact";
         case FlightEnd::outlet: return "outlet";
         case FlightEnd::time_limit: return "time_limit";
     }
@@ -66,6 +68,12 @@ struct FlightSystem final : sundials::OdeSystem {
     double R = 0.0;           // contact at s = R
     bool cell = true;
     double s_exit = 0.0, x_exit = 0.0, y_exit2 = 0.0;
+    // obstacle slots (normalised centres and contact distances R + r_i); empty slots never cross
+    bool obstacles = false;
+    int used = 0;
+    std::array<Eigen::Vector3d, TrajectoryIntegrator::kObstacleSlots> centre{};
+    std::array<double, TrajectoryIntegrator::kObstacleSlots> reach2{};
+    std::size_t base_roots() const { return cell ? 3 : 4; }
 
     std::size_t size() const override { return n; }
 
@@ -153,8 +161,32 @@ struct FlightSystem final : sundials::OdeSystem {
         for (std::size_t i = 4; i < n; ++i) w[i] = 1.0 / (rtol * std::abs(y[i]) + atol);
     }
     // g0: gap to contact (downward); g1: radial velocity (closest approach, upward); g2, g3: exits
-    std::size_t root_count() const override { return cell ? 3 : 4; }
+    std::size_t root_count() const override {
+        return base_roots() + (obstacles ? 2 * TrajectoryIntegrator::kObstacleSlots : 0);
+    }
+    Eigen::Vector3d position(const double* y) const {
+        const double rho = 1.0 + y[0];
+        return Eigen::Vector3d(-rho * std::cos(y[1]), rho * std::sin(y[1]), n == 6 ? y[4] : 0.0);
+    }
+    Eigen::Vector3d velocity(const double* y) const {
+        const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
+        return Eigen::Vector3d(-y[2] * c + rho * y[3] * sn, y[2] * sn + rho * y[3] * c, n == 6 ? y[5] : 0.0);
+    }
     void roots(double, const double* y, double* g) override {
+        if (obstacles) {  // per slot: contact (downward) and closest approach (upward)
+            const std::size_t b = base_roots();
+            const Eigen::Vector3d X = position(y), V = velocity(y);
+            for (int i = 0; i < TrajectoryIntegrator::kObstacleSlots; ++i) {
+                if (i < used) {
+                    const Eigen::Vector3d d = X - centre[i];
+                    g[b + 2 * i] = d.squaredNorm() - reach2[i];
+                    g[b + 2 * i + 1] = d.dot(V);
+                } else {
+                    g[b + 2 * i] = 1.0;
+                    g[b + 2 * i + 1] = -1.0;
+                }
+            }
+        }
         g[0] = y[0] - R;
         g[1] = y[2];
         if (cell) {
@@ -175,7 +207,32 @@ struct TrajectoryIntegrator::Impl {
     FlightSolverSpec sol;
     std::unique_ptr<sundials::Cvode> cv;
     sundials::Method method;
+    const ObstacleIndex* index = nullptr;
+    std::vector<SphereObstacle> found, slots;
+    std::array<int, 4 + 2 * kObstacleSlots> dirs{};
+    void setup_roots() {
+        const std::size_t b = sys.base_roots();
+        dirs.fill(0);
+        dirs[0] = -1, dirs[1] = +1, dirs[2] = +1, dirs[3] = +1;
+        for (int i = 0; i < kObstacleSlots; ++i) dirs[b + 2 * i] = -1, dirs[b + 2 * i + 1] = +1;
+        cv->set_root_directions(std::span<const int>(dirs.data(), sys.root_count()));
+    }
 };
+
+void TrajectoryIntegrator::set_obstacles(const ObstacleIndex* index) {
+    Impl& m = *impl_;
+    m.index = index;
+    FlightSystem& s = m.sys;
+    s.obstacles = index != nullptr;
+    s.n = (index || s.p.gravity_hat.z() != 0.0) ? 6 : 4;
+    s.used = 0;
+    m.cv = std::make_unique<sundials::Cvode>(
+        s, m.method, m.method == sundials::Method::bdf ? sundials::Iteration::newton : sundials::Iteration::fixed_point);
+    m.cv->use_system_error_weights();
+    m.cv->set_max_steps(-1);
+    m.setup_roots();
+    m.cv->set_no_inactive_root_warn();
+}
 
 TrajectoryIntegrator::TrajectoryIntegrator(const FlowField& flow, const ParticleInFlow& particle,
                                            const FlightSolverSpec& solver)
@@ -202,8 +259,7 @@ TrajectoryIntegrator::TrajectoryIntegrator(const FlowField& flow, const Particle
     s.rtol = solver.rtol, s.atol = solver.atol;
     impl_->cv->use_system_error_weights();
     impl_->cv->set_max_steps(-1);
-    std::array<int, 4> dirs{-1, +1, +1, +1};
-    impl_->cv->set_root_directions(std::span<const int>(dirs.data(), s.root_count()));
+    impl_->setup_roots();
     impl_->cv->set_no_inactive_root_warn();
     max_time = 1e4 * s.a / s.U;
 }
@@ -240,6 +296,41 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     r.method = impl_->method;
     bool refining = false;  // re-flying the last step with small steps to find a grazing contact
     long steps = 0;
+    // Obstacles: the index is asked for spheres within `reach` of the particle whenever it has
+    // moved reach/2 since the last query, and a step may move it at most reach/4, so no sphere it
+    // could touch is ever missing from the slots.
+    const double reach = 0.5 + 4.0 * s.R;  // a_f
+    Eigen::Vector3d queried = Eigen::Vector3d::Constant(1e300);
+    auto refresh = [&](double t, std::span<const double> y) {
+        Impl& m = *impl_;
+        const Eigen::Vector3d X = s.position(y.data());
+        if ((X - queried).norm() < 0.5 * reach) return;
+        queried = X;
+        m.found.clear();
+        m.index->near(X * a, reach * a, m.found);
+        std::sort(m.found.begin(), m.found.end(), [&](const SphereObstacle& p, const SphereObstacle& q) {
+            return (p.center - X * a).norm() - p.radius < (q.center - X * a).norm() - q.radius;
+        });
+        if (m.found.size() > std::size_t(kObstacleSlots)) m.found.resize(kObstacleSlots);
+        const bool same = m.found.size() == m.slots.size() &&
+                          std::equal(m.found.begin(), m.found.end(), m.slots.begin(),
+                                     [](const SphereObstacle& p, const SphereObstacle& q) { return p.id == q.id; });
+        if (same) return;
+        m.slots = m.found;
+        s.used = int(m.slots.size());
+        for (int i = 0; i < s.used; ++i) {
+            s.centre[i] = m.slots[i].center / a;
+            const double d = s.R + m.slots[i].radius / a;
+            s.reach2[i] = d * d;
+        }
+        cv.reinit(t, y);  // the root functions changed: start their bookkeeping afresh here
+    };
+    if (impl_->index) {
+        impl_->slots.clear();
+        s.used = 0;
+        cv.set_max_step(0.25 * reach / 3.0);  // speeds stay below ~3 U0 in these flows
+        refresh(t_prev, std::span<const double>(y0.data(), s.n));
+    }
     for (;;) {
         if (steps >= impl_->sol.max_steps)
             throw NumericalError(fmt::format(
@@ -250,7 +341,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         ++steps;
         const auto y = cv.state();
         if (path) path->push_back(to_state(cv.t(), y));
-        auto finish = [&](FlightEnd end) {
+        auto finish = [&](FlightEnd end) -> FlightResult& {
             r.end = end;
             r.state = to_state(cv.t(), y);
             const sundials::Stats st = cv.stats();
@@ -265,6 +356,23 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         // a point particle creeping into the stagnation point: it would reach the wall only as
         // t -> infinity (below the critical Stokes number); the gap is down to ~1e-200 a_f
         if (s.R == 0.0 && y[0] > 0.0 && y[0] < 1e-200) return finish(FlightEnd::time_limit);
+        if (res.root_found() && s.obstacles) {
+            const std::size_t b = s.base_roots();
+            for (int i = 0; i < s.used; ++i) {
+                const bool touched = res.roots[b + 2 * i] < 0;
+                const bool grazed = res.roots[b + 2 * i + 1] > 0 &&
+                                    (s.position(y.data()) - s.centre[i]).squaredNorm() < s.reach2[i];
+                if (touched || grazed) {
+                    FlightResult& out = finish(FlightEnd::deposit_contact);
+                    const Eigen::Vector3d d = s.position(y.data()) - s.centre[i];
+                    out.normal = d.normalized();
+                    out.normal_speed = -U * s.velocity(y.data()).dot(out.normal);
+                    out.obstacle = impl_->slots[i];
+                    out.grazing = !touched;
+                    return out;
+                }
+            }
+        }
         if (res.root_found()) {
             if (res.roots[0] < 0) return finish(FlightEnd::fiber_contact);
             if (res.roots[1] > 0) {  // closest approach: below contact distance means a missed crossing
@@ -286,6 +394,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         }
         t_prev = cv.t();
         std::copy(y.begin(), y.end(), y_prev.begin());
+        if (impl_->index) refresh(cv.t(), y);
     }
 }
 

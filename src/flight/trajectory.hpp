@@ -9,6 +9,7 @@
 // particle relaxes fast against the flow (small St_a: stiff), chosen automatically.
 #include "core/scene.hpp"
 #include "flight/flow_field.hpp"
+#include "flight/obstacles.hpp"
 #include "numerics/sundials.hpp"
 
 #include <Eigen/Core>
@@ -34,7 +35,7 @@ struct ParticleInFlow {
 };
 ParticleInFlow particle_in_flow(const Scene& scene, const FlowField& flow);
 
-enum class FlightEnd { fiber_contact, outlet, time_limit };
+enum class FlightEnd { fiber_contact, deposit_contact, outlet, time_limit };
 const char* to_string(FlightEnd);
 
 struct FlightState {
@@ -46,8 +47,9 @@ struct FlightState {
 struct FlightResult {
     FlightEnd end = FlightEnd::outlet;
     FlightState state;                     // at the end (the contact point's state for contacts)
-    Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // outward fiber normal at contact
+    Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // outward normal of the fiber or deposit at contact
     double normal_speed = 0.0;             // approach speed along -normal at contact, m/s
+    SphereObstacle obstacle;               // deposit_contact: the deposited particle that was hit
     bool grazing = false;                  // contact found through a closest approach below zero gap
     sundials::Method method = sundials::Method::adams;
     long steps = 0, rhs_evals = 0, root_evals = 0;
@@ -70,6 +72,11 @@ public:
     FlightResult fly(const FlightState& start, std::vector<FlightState>* path = nullptr);
     sundials::Method method() const;
     double max_time = 0.0;  // s; default 1e4 a_f / U0
+    // Deposited particles to watch for (not owned; nullptr = none). With obstacles the flight is
+    // integrated in 3-D, steps are kept short enough that no obstacle is passed between two
+    // queries of the index, and up to kObstacleSlots nearest spheres are watched at a time.
+    void set_obstacles(const ObstacleIndex* index);
+    static constexpr int kObstacleSlots = 8;
 
 private:
     struct Impl;

@@ -1,0 +1,35 @@
+#pragma once
+// Deposited particles as obstacles of a flight. The deposit's spatial index implements
+// ObstacleIndex; the trajectory asks it for the spheres near the particle as it moves and turns
+// the nearest ones into root functions (contact and closest approach), like the fiber's.
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <vector>
+
+namespace fiberstick::flight {
+
+struct SphereObstacle {
+    Eigen::Vector3d center;  // m; for a periodic fiber segment, the image nearest the query point
+    double radius = 0.0;     // m
+    std::int64_t id = -1;    // the deposit's own identifier
+};
+
+class ObstacleIndex {
+public:
+    virtual ~ObstacleIndex() = default;
+    // Appends every obstacle whose surface is within `reach` (m) of `point`.
+    virtual void near(const Eigen::Vector3d& point, double reach, std::vector<SphereObstacle>& out) const = 0;
+};
+
+// A plain list, searched linearly: for tests and small deposits.
+class ObstacleList final : public ObstacleIndex {
+public:
+    std::vector<SphereObstacle> spheres;
+    void near(const Eigen::Vector3d& point, double reach, std::vector<SphereObstacle>& out) const override {
+        for (const SphereObstacle& s : spheres)
+            if ((s.center - point).norm() <= reach + s.radius) out.push_back(s);
+    }
+};
+
+}  // namespace fiberstick::flight
