@@ -26,6 +26,7 @@ target_link_libraries(fiberstick_impact PUBLIC fiberstick_core fiberstick_numeri
 # flight and deposit start empty (see the issues that build them)
 add_library(fiberstick_flight flight/flow_field.cpp
   flight/trajectory.cpp
-  flight/efficiency.cpp)
+  flight/efficiency.cpp
+  flight/impact_coupling.cpp)
 target_include_directories(fiberstick_flight PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(fiberstick_flight PUBLIC fiberstick_core fiberstick_numerics Eigen3::Eigen PRIVATE fmt::fmt)
+target_link_libraries(fiberstick_flight PUBLIC fiberstick_core fiberstick_numerics fiberstick_impact Eigen3::Eigen PRIVATE fmt::fmt)

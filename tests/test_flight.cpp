@@ -3,6 +3,7 @@
 // robustness over St, reproducible seeding.
 #include "core/scene.hpp"
 #include "flight/efficiency.hpp"
+#include "flight/impact_coupling.hpp"
 #include "flight/flow_field.hpp"
 #include "flight/trajectory.hpp"
 
@@ -239,4 +240,49 @@ TEST(Flight, DepositedParticlesAreHitAndGrazed) {
     // without obstacles the same flight passes
     fl.set_obstacles(nullptr);
     EXPECT_EQ(fl.fly(start(3.0 * a, 0.2 * a)).end, FlightEnd::outlet);
+}
+
+TEST(Flight, ContactsAreHandedToTheImpactEngine) {
+    Scene sc;
+    sc.source = "test";
+    sc.particle = {5e-6, 1050.0, {3e9, 0.33, 0.05}};
+    sc.fiber = FiberSpec{kFiber, {1.5e9, 0.42, 0.03}, 0.0};
+    sc.target = {TargetKind::fiber, kFiber, sc.fiber->material};
+    sc.flow = flow_of(FlowModel::kuwabara);
+    const auto flow = make_flow_field(*sc.flow, kFiber);
+    const ParticleInFlow p = particle_in_flow(sc, *flow);
+    TrajectoryIntegrator fl(*flow, p, FlightSolverSpec{});
+    const FlightState start = inlet_state(*flow, 0.0);
+    const FlightResult plain = fl.fly(start);
+    ASSERT_EQ(plain.end, FlightEnd::fiber_contact);
+
+    // adhesion-free with a dashpot: rebounds with e = 0.5 along the normal
+    Scene hertz = sc;
+    hertz.particle.material.surface_energy = 0.0;
+    hertz.target.material.surface_energy = 0.0;
+    hertz.contact.damping = DampingSpec{0.5, std::nullopt};
+    const impact::ContactSetup hs = impact::make_contact_setup(hertz);
+    ImpactCoupling c{&hs, nullptr, ContactSolverSpec{}, ImpactMode::integrate, nullptr, 20};
+    const FlightWithImpacts h = fly_with_impacts(fl, start, c);
+    ASSERT_TRUE(h.first_impact);
+    EXPECT_NEAR(h.first_impact->approach_velocity, plain.normal_speed, 1e-12);
+    EXPECT_NEAR(h.first_impact->restitution, 0.5, 1e-4);
+    EXPECT_GE(h.contacts, 2);  // carried back onto the fiber by the flow, bouncing ever lower
+    if (h.fate == Fate::stuck_on_fiber) {  // without adhesion only by coming to rest against it
+        EXPECT_LT(h.last_impact->approach_velocity, 0.01 * h.first_impact->approach_velocity);
+    }
+
+    // strongly adhesive and slow: the first impact sticks
+    Scene sticky = sc;
+    sticky.particle.material.surface_energy = 1.0;
+    sticky.target.material.surface_energy = 1.0;
+    sticky.flow->velocity = 0.2;
+    const auto slow_flow = make_flow_field(*sticky.flow, kFiber);
+    TrajectoryIntegrator slow(*slow_flow, particle_in_flow(sticky, *slow_flow), FlightSolverSpec{});
+    const impact::ContactSetup ss = impact::make_contact_setup(sticky);
+    ImpactCoupling cs{&ss, nullptr, ContactSolverSpec{}, ImpactMode::integrate, nullptr, 20};
+    const FlightWithImpacts st = fly_with_impacts(slow, inlet_state(*slow_flow, 0.0), cs);
+    EXPECT_EQ(st.fate, Fate::stuck_on_fiber);
+    EXPECT_EQ(st.contacts, 1);
+    EXPECT_EQ(st.first_impact->outcome, impact::Outcome::stick);
 }
