@@ -66,6 +66,11 @@ int efficiency(const std::string& file, const std::vector<std::string>& override
     j["cunningham"] = f.particle.cunningham;
     j["relaxation_time"] = f.particle.relaxation_time;
     j["interception_efficiency"] = f.flow->interception_efficiency(f.particle.interception);
+    const bool grid = f.scene.flow->model == FlowModel::grid;
+    if (grid) {  // estimated, m/s (FlowField::interpolation_error)
+        j["grid_interpolation_error"] = f.flow->interpolation_error();
+        j["grid_interpolation_error_near_fiber"] = f.flow->interpolation_error_near_fiber();
+    }
     flight::TrajectoryIntegrator flight(*f.flow, f.particle, f.scene.solver.flight);
     j["integrator"] = flight.method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams";
     std::optional<flight::LimitingTrajectories> lim;
@@ -119,6 +124,11 @@ int efficiency(const std::string& file, const std::vector<std::string>& override
     std::cout << fmt::format("pure interception F(1+R) of this field = {:.9g}; integrator {}; {:.3g} s\n",
                              j["interception_efficiency"].get<double>(), j["integrator"].get<std::string>(),
                              j["seconds"].get<double>());
+    if (grid)
+        std::cout << fmt::format("grid interpolation error (estimated): {:.3g} m/s ({:.3g} U0) in the bulk, {:.3g} m/s "
+                                 "({:.3g} U0) within ~4 grid cells of the fiber\n",
+                                 f.flow->interpolation_error(), f.flow->interpolation_error() / U,
+                                 f.flow->interpolation_error_near_fiber(), f.flow->interpolation_error_near_fiber() / U);
     std::cout << "models and references: drag Stokes with Cunningham slip (Davies 1945)"
               << (f.particle.schiller_naumann ? " times Schiller & Naumann 1933" : "")
               << "; flow " << f.flow->name() << " (flow.md section 2); CVODE (Hindmarsh et al. 2005)\n";

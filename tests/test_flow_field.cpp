@@ -1,7 +1,9 @@
 // Tests of the flow fields past the fiber (src/flight/flow_field.cpp, flow.md section 2). Each
 // check is against a closed form (the flow.md formulas, transcribed here independently of the
 // implementation's Cartesian form), a boundary condition of the model, or a conservation law.
+#include "flight/efficiency.hpp"
 #include "flight/flow_field.hpp"
+#include "flight/trajectory.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -591,6 +593,253 @@ TEST_F(GridFlow, StretchedGridsInterpolateTheNodes) {
         worst = std::max(worst, (f->sample(x).velocity - kuw->sample(x).velocity).norm() / kU);
     std::cout << fmt::format("stretched grid (h from a_f/24 to a_f/8): max velocity error {:.2e} U0\n", worst);
     EXPECT_LT(worst, 3e-5);
+}
+
+// ---- the grid's interpolation error estimate, and phi from a grid ----
+
+// Kuwabara (solidity 0.05: cell radius b = 4.47 a_f) sampled on a uniform grid over the cell,
+// [-4.5, 4.5]^2 a_f, zeros inside the fiber (as a CFD export would have).
+constexpr double kBox = 4.5 * kA;
+
+TEST_F(GridFlow, InterpolationErrorEstimateTracksTheTrueError) {
+    const auto kuw = make_flow_field(spec(FlowModel::kuwabara, 0.05), kDf);
+    EXPECT_EQ(kuw->interpolation_error(), 0.0);  // analytic fields: exact
+    EXPECT_EQ(kuw->interpolation_error_near_fiber(), 0.0);
+    auto u = [&](const Vector2d& p) { return Vector2d(kuw->sample(p).velocity); };
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> ud(-kBox, kBox);
+    std::vector<Vector2d> pts;
+    for (int k = 0; k < 200000; ++k) pts.emplace_back(ud(rng), ud(rng));
+    // The true largest error, from 2e5 random points: in the estimate's bulk region, taken as
+    // r >= a_f + 4 h (2 cells of the every-other-node grid), and next to the fiber, a_f <= r <
+    // a_f + 4 h. Observed (U0):
+    //   h        bulk: estimate  true     ratio    near: estimate  true     ratio
+    //   a_f/8          1.31e-4   1.07e-4  1.23           4.01e-2   4.66e-2  0.86
+    //   a_f/16         4.11e-5   3.02e-5  1.36           2.38e-2   2.16e-2  1.10
+    //   a_f/32         7.92e-6   5.72e-6  1.38           1.37e-2   1.20e-2  1.14
+    // On halving h the bulk error falls 3.5x and 5.3x, the estimate 3.2x and 5.2x: less than
+    // the 8x of a third-order interpolant because the region r >= a_f + 4 h reaches closer to the
+    // fiber, where the flow's third derivatives are larger; at a fixed distance, r >= 1.5 a_f, the
+    // true error falls 8.7x and 8.0x (ConvergesToTheAnalyticFieldAtThirdOrder: 2 <= rho <= 3.5).
+    // The near-fiber error is first order: it falls 2.2x and 1.8x, its estimate 1.7x and 1.7x.
+    // (Between 2 h and 4 h from the surface the true error is up to 2.2e-5 U0 at a_f/32, 2.7x
+    // the bulk estimate: the region the estimate leaves to the near-fiber number.)
+    std::vector<double> est, truth;
+    for (int n : {73, 145, 289}) {
+        const double h = 2 * kBox / (n - 1);
+        const auto nodes = uniform_nodes(-kBox, kBox, n);
+        const auto f = grid_field(write_grid(fmt::format("kuw{}.csv", n), nodes, nodes, u, true));
+        double bulk = 0, near = 0, fixed = 0;
+        for (const Vector2d& x : pts) {
+            const double r = x.norm();
+            if (r < kA) continue;
+            const double e = (f->sample(x).velocity - kuw->sample(x).velocity).norm();
+            (r >= kA + 4 * h ? bulk : near) = std::max(r >= kA + 4 * h ? bulk : near, e);
+            if (r >= 1.5 * kA) fixed = std::max(fixed, e);
+        }
+        const double eb = f->interpolation_error(), en = f->interpolation_error_near_fiber();
+        std::cout << fmt::format("grid h = a_f/{}: estimated interpolation error {:.3e} U0 (true {:.3e}, ratio {:.2f}), "
+                                 "near the fiber {:.3e} U0 (true {:.3e}, ratio {:.2f}); true error for r >= 1.5 a_f "
+                                 "{:.3e} U0\n",
+                                 (n - 1) / 9, eb / kU, bulk / kU, eb / bulk, en / kU, near / kU, en / near, fixed / kU);
+        EXPECT_GT(eb / bulk, 1.0 / 3.0) << n;
+        EXPECT_LT(eb / bulk, 3.0) << n;
+        EXPECT_GT(en / near, 1.0 / 3.0) << n;
+        EXPECT_LT(en / near, 3.0) << n;
+        est.push_back(eb), truth.push_back(bulk);
+    }
+    for (std::size_t k = 0; k + 1 < est.size(); ++k) {
+        const double fall = est[k] / est[k + 1], true_fall = truth[k] / truth[k + 1];
+        EXPECT_GT(fall, 3.0) << k;
+        EXPECT_NEAR(fall / true_fall, 1.0, 0.25) << k;  // falls as the true error does
+    }
+    // too few nodes to remove every other one (7 needed along each axis): unknown
+    const auto nodes = uniform_nodes(-2 * kA, 2 * kA, 6);
+    const auto small = grid_field(write_grid("small.csv", nodes, nodes, u, true));
+    EXPECT_TRUE(std::isnan(small->interpolation_error()));
+    EXPECT_TRUE(std::isnan(small->interpolation_error_near_fiber()));
+}
+
+// The analytic field `flow` with an optional perturbation of its velocity, seen through the
+// geometry of the grid field `grid`: its box, exits and inlet plane, the particles labelled by the
+// analytic stream function along that plane. The reference for the grid's own phi (same
+// geometry: only the interpolation differs).
+class AnalyticInGridBox final : public FlowField {
+public:
+    using Perturbation = std::function<Vector2d(const Vector2d&)>;
+    AnalyticInGridBox(const FlowField& flow, const FlowField& grid, Perturbation du = {})
+        : FlowField(flow.fiber_radius(), flow.velocity()), f_(flow), g_(grid), du_(std::move(du)) {}
+    std::string name() const override { return "analytic_in_grid_box"; }
+    FlowSample sample(const Vector2d& x) const override {
+        FlowSample s = f_.sample(x);
+        if (du_) {
+            const double d = 1e-7 * kA;
+            s.velocity += du_(x);
+            for (int j = 0; j < 2; ++j)
+                s.gradient.col(j) += (du_(x + Vector2d::Unit(j) * d) - du_(x - Vector2d::Unit(j) * d)) / (2 * d);
+            s.vorticity = s.gradient(1, 0) - s.gradient(0, 1);
+        }
+        return s;
+    }
+    PolarFlowSample sample_polar(double gap, double phi) const override {
+        return du_ ? FlowField::sample_polar(gap, phi) : f_.sample_polar(gap, phi);
+    }
+    double stream_function(const Vector2d& x) const override { return f_.stream_function(x); }
+    bool in_domain(const Vector2d& x) const override { return g_.in_domain(x); }
+    bool is_cell() const override { return false; }
+    double x_extent() const override { return g_.x_extent(); }
+    double y_extent() const override { return g_.y_extent(); }
+    Inlet inlet() const override { return g_.inlet(); }
+    Vector2d inlet_point(double psi) const override {  // bisection: psi increases along the plane
+        const double x = g_.inlet().x_inlet;
+        double lo = -g_.inlet().y_max, hi = g_.inlet().y_max;
+        while (hi - lo > 1e-15 * kA) {
+            const double mid = 0.5 * (lo + hi);
+            (f_.stream_function(Vector2d(x, mid)) < psi ? lo : hi) = mid;
+        }
+        return {x, 0.5 * (lo + hi)};
+    }
+    double interception_efficiency(double R) const override { return f_.interception_efficiency(R); }
+
+private:
+    const FlowField& f_;
+    const FlowField& g_;
+    Perturbation du_;
+};
+
+// The grid's velocity in the geometry of the analytic cell model `cell` (inlet on the cell
+// boundary r = b with psi = U0 y there, exit at r = b): phi against the cell model's own phi
+// isolates the interpolation.
+class GridInCell final : public FlowField {
+public:
+    GridInCell(const FlowField& grid, const FlowField& cell)
+        : FlowField(cell.fiber_radius(), cell.velocity()), g_(grid), c_(cell) {}
+    std::string name() const override { return "grid_in_cell"; }
+    FlowSample sample(const Vector2d& x) const override { return g_.sample(x); }
+    PolarFlowSample sample_polar(double gap, double phi) const override { return g_.sample_polar(gap, phi); }
+    double stream_function(const Vector2d& x) const override { return c_.stream_function(x); }
+    bool in_domain(const Vector2d& x) const override { return c_.in_domain(x); }
+    bool is_cell() const override { return true; }
+    double cell_radius() const override { return c_.cell_radius(); }
+    double x_extent() const override { return c_.x_extent(); }
+    double y_extent() const override { return c_.y_extent(); }
+    Inlet inlet() const override { return c_.inlet(); }
+    Vector2d inlet_point(double psi) const override { return c_.inlet_point(psi); }
+    double interception_efficiency(double R) const override { return c_.interception_efficiency(R); }
+
+private:
+    const FlowField& g_;
+    const FlowField& c_;
+};
+
+// A particle with St_a = tau_p U0 / a_f and R = d_p / d_f, no gravity.
+ParticleInFlow particle_of(double stokes_radius, double interception) {
+    ParticleInFlow p;
+    p.stokes_radius = stokes_radius;
+    p.stokes_diameter = 0.5 * stokes_radius;
+    p.interception = interception;
+    p.relaxation_time = stokes_radius * kA / kU;
+    p.radius = interception * kA;
+    return p;
+}
+
+double phi_of(const FlowField& flow, const ParticleInFlow& p) {
+    FlightSolverSpec solver;
+    solver.rtol = 1e-10;
+    solver.atol = 1e-12;
+    solver.max_steps = 10000000;
+    TrajectoryIntegrator flight(flow, p, solver);
+    return limiting_trajectories(flight, flow, 1e-9).phi;
+}
+
+// phi from a grid sampled from the Kuwabara field equals the Kuwabara phi to within a bound
+// derived from the grid's reported interpolation error.
+//
+// Propagation: a velocity error e moves a particle across the streamlines by at most ~e T, T the
+// flight time from the inlet to the fiber, so each limiting psi moves by <~ e L and
+// phi = (psi_upper - psi_lower) / (2 U0 a_f) by <~ e L / (U0 a_f), L ~ 4.5 a_f the flight from the
+// inlet to the fiber; errors confined to the band within ~4 h of the surface act only along the
+// last stretch of the flight (<~ 1 a_f). So
+//   |d phi| <= (C_b e_bulk + C_n e_near) / U0,   C_b = 5, C_n = 2,
+// the e_near term only for particles that can enter the band ((1 + R) a_f < a_f + 4 sqrt(2) h).
+// The sensitivity check: perturbing the analytic field's velocity coherently by eps U0 (eps =
+// 1e-3) in the bulk (r >= a_f + 4 h) or in the band alone, with five shapes (uniform along x, along
+// y, radially inward, tangential around the fiber, converging to the symmetry line
+// -tanh(y / 0.05 a_f) e_y), gave |d phi / eps| <= 3.9 in the bulk (converging; tangential 3.3)
+// and <= 0.97 in the band (radially inward; St_a = 0.05 at h = a_f/16; 0.17 for St_a = 2; 0.04 and
+// 0 at a_f/32, where the band is thinner), hence C_b = 5 and C_n = 2 (x2 margin: the shapes are
+// not exhaustive). Two of those are re-measured below.
+//
+// Observed (h = a_f/16, then a_f/32):
+//   St_a = 2, R = 0.1 (Kuwabara cell phi = 0.36842721): grid velocity in the cell geometry -
+//     cell phi = +5.9e-7, +8.6e-9 (likewise the grid as is against the analytic field in the
+//     grid's box: +5.6e-7, +1.4e-8); bound 4.8e-2, 2.7e-2 (bulk term alone 2.1e-4, 4.0e-5).
+//   St_a = 0.05, R = 0.2 (cell phi = 0.04109982): -9.4e-7, -6.5e-8 (box: -9.4e-7, -6.3e-8);
+//     bound 4.8e-2, 4.0e-5 (the particle stays out of the band at a_f/32).
+// Between the two spacings the phi error falls 70x and 15x (the bulk velocity error 5x).
+// The reported error is a pessimistic measure for phi by 2-4 orders of magnitude: the
+// interpolation errors alternate in sign from cell to cell and largely cancel along a flight, and
+// the near-fiber maximum sits in the cells cut by the surface, which a particle centre at
+// (1 + R) a_f does not reach.
+//
+// The grid as it is used (`fiberstick efficiency` with flow.model = "grid") seeds on its upstream
+// edge, the plane x = -4.5 a_f, outside the cell, through the analytic continuation of the
+// Kuwabara flow (faster there than U0: u_x = 1.0089 U0 at (-4.5, 0.37) a_f against 1.0039 U0 on
+// the cell boundary). For St_a = 2 (relaxation length 2 a_f) particles keep that momentum: phi is
+// 0.37170, 3.3e-3 (0.9 %) above the cell's; for St_a = 0.05, 6.5e-6. That is the inlet geometry,
+// not the interpolation: a cell model cannot be exported on a box without it.
+TEST_F(GridFlow, PhiMatchesTheAnalyticKuwabaraField) {
+    const auto kuw = make_flow_field(spec(FlowModel::kuwabara, 0.05), kDf);
+    auto u = [&](const Vector2d& p) { return Vector2d(kuw->sample(p).velocity); };
+    constexpr double Cb = 5.0, Cn = 2.0;
+    struct Grid {
+        double h;
+        std::unique_ptr<FlowField> field;
+    };
+    std::vector<Grid> grids;
+    for (int n : {145, 289}) {  // h = a_f/16, a_f/32
+        const auto nodes = uniform_nodes(-kBox, kBox, n);
+        grids.push_back({2 * kBox / (n - 1), grid_field(write_grid(fmt::format("kuw{}.csv", n), nodes, nodes, u, true))});
+    }
+    for (const auto& [St, R] : {std::pair{2.0, 0.1}, std::pair{0.05, 0.2}}) {
+        const ParticleInFlow p = particle_of(St, R);
+        const double cell = phi_of(*kuw, p);
+        for (const Grid& g : grids) {
+            const double eb = g.field->interpolation_error() / kU, en = g.field->interpolation_error_near_fiber() / kU;
+            const bool enters_band = R * kA < 4 * std::sqrt(2.0) * g.h;
+            const double bound = Cb * eb + (enters_band ? Cn * en : 0.0), bulk_term = Cb * eb;
+            const double grid = phi_of(*g.field, p);
+            const AnalyticInGridBox box(*kuw, *g.field);
+            const double ref_box = phi_of(box, p);
+            const double in_cell = phi_of(GridInCell(*g.field, *kuw), p);
+            std::cout << fmt::format(
+                "St_a = {}, R = {}, h = a_f/{:.0f}: phi cell {:.9f}, grid in the cell {:.9f} ({:+.1e}); grid {:.9f}, "
+                "analytic in the grid's box {:.9f} ({:+.1e}); bound {:.1e} (bulk term {:.1e}); box - cell {:+.2e}\n",
+                St, R, kA / g.h, cell, in_cell, in_cell - cell, grid, ref_box, grid - ref_box, bound, bulk_term,
+                ref_box - cell);
+            EXPECT_LE(std::abs(in_cell - cell), bound) << St << " " << g.h / kA;
+            EXPECT_LE(std::abs(grid - ref_box), bound) << St << " " << g.h / kA;
+            // observed: well inside the bulk term alone (see above)
+            EXPECT_LE(std::abs(in_cell - cell), bulk_term) << St << " " << g.h / kA;
+            EXPECT_LE(std::abs(grid - ref_box), bulk_term) << St << " " << g.h / kA;
+            EXPECT_LT(std::abs(ref_box - cell), 0.02 * cell);  // the inlet geometry (see above)
+        }
+        // the sensitivity behind C_b and C_n: the worst shapes of the scan above, at h = a_f/16
+        const Grid& g = grids[0];
+        const double eps = 1e-3, ref = phi_of(AnalyticInGridBox(*kuw, *g.field), p);
+        const AnalyticInGridBox converging_bulk(*kuw, *g.field, [&](const Vector2d& x) {
+            return x.norm() >= kA + 4 * g.h ? Vector2d(0, -eps * kU * std::tanh(x.y() / (0.05 * kA))) : Vector2d(0, 0);
+        });
+        const AnalyticInGridBox inward_band(*kuw, *g.field, [&](const Vector2d& x) {
+            return x.norm() < kA + 4 * g.h ? Vector2d(-eps * kU * x / x.norm()) : Vector2d(0, 0);
+        });
+        const double sb = std::abs(phi_of(converging_bulk, p) - ref) / eps, sn = std::abs(phi_of(inward_band, p) - ref) / eps;
+        std::cout << fmt::format("St_a = {}, R = {}: |d phi / eps| = {:.2f} (bulk, converging), {:.2f} (band, inward)\n",
+                                 St, R, sb, sn);
+        EXPECT_LE(sb, Cb);
+        EXPECT_LE(sn, Cn);
+        EXPECT_GT(sb, 0.5 * Cb);  // and C_b is not much larger than needed
+    }
 }
 
 TEST_F(GridFlow, ColumnAndRowOrderDoNotMatter) {

@@ -41,7 +41,10 @@
 // the grid's bounding box; outside it the boundary cells' cubics are extended (in_domain() says
 // where to stop); exits downstream at x = x_max and sideways at |y| = min(-y_min, y_max) = y_max of
 // the inlet; the inlet plane is x_min + 1 % of the first cell. Columns may come in any order
-// (others are ignored), rows in any order; '#' lines and blank lines are skipped.
+// (others are ignored), rows in any order; '#' lines and blank lines are skipped. The field
+// reports an estimate of its own interpolation error (interpolation_error() in the bulk,
+// interpolation_error_near_fiber() next to the fiber), from the grid with every other node line
+// removed (GridField::estimate_interpolation_error).
 #include "flight/flow_field.hpp"
 
 #include "core/errors.hpp"
@@ -345,6 +348,47 @@ std::pair<std::size_t, std::array<double, 3>> slope_stencil(const std::vector<do
     return {i0, quadratic_slope_weights(v[i0], v[i0 + 1], v[i0 + 2], v[i])};
 }
 
+// The nodal slopes d/dx, d/dy and d2/dxdy of the nodes' values (index i * ny + j): 3-point
+// (quadratic) differences along each axis, the cross derivative as d/dy of d/dx.
+void compute_slopes(const Axis& ax, const Axis& ay, std::vector<Node>& nodes) {
+    const std::size_t nx = ax.v.size(), ny = ay.v.size();
+    for (std::size_t j = 0; j < ny; ++j)
+        for (std::size_t i = 0; i < nx; ++i) {
+            const auto [i0, w] = slope_stencil(ax.v, i);
+            Eigen::Array2d d = Eigen::Array2d::Zero();
+            for (std::size_t k = 0; k < 3; ++k) d += w[k] * nodes[(i0 + k) * ny + j].f;
+            nodes[i * ny + j].fx = d;
+        }
+    for (std::size_t i = 0; i < nx; ++i)
+        for (std::size_t j = 0; j < ny; ++j) {
+            const auto [j0, w] = slope_stencil(ay.v, j);
+            Eigen::Array2d d = Eigen::Array2d::Zero(), dx = Eigen::Array2d::Zero();
+            for (std::size_t k = 0; k < 3; ++k) {
+                d += w[k] * nodes[i * ny + j0 + k].f;
+                dx += w[k] * nodes[i * ny + j0 + k].fx;
+            }
+            nodes[i * ny + j].fy = d;
+            nodes[i * ny + j].fxy = dx;
+        }
+}
+
+// The value (no derivatives) of the bicubic Hermite interpolant in cell (i, j) at the local
+// coordinates (t, u) in [0, 1]^2.
+Eigen::Array2d interpolated_value(const Axis& ax, const Axis& ay, const std::vector<Node>& nodes, std::size_t i,
+                                  double t, std::size_t j, double u) {
+    const Hermite bx = hermite(t, ax.width(i)), by = hermite(u, ay.width(j));
+    const std::size_t ny = ay.v.size();
+    const Node& n00 = nodes[i * ny + j];
+    const Node& n01 = nodes[i * ny + j + 1];
+    const Node& n10 = nodes[(i + 1) * ny + j];
+    const Node& n11 = nodes[(i + 1) * ny + j + 1];
+    const Eigen::Array2d P0 = by.v0 * n00.f + by.v1 * n01.f + by.s0 * n00.fy + by.s1 * n01.fy;
+    const Eigen::Array2d P1 = by.v0 * n10.f + by.v1 * n11.f + by.s0 * n10.fy + by.s1 * n11.fy;
+    const Eigen::Array2d Q0 = by.v0 * n00.fx + by.v1 * n01.fx + by.s0 * n00.fxy + by.s1 * n01.fxy;
+    const Eigen::Array2d Q1 = by.v0 * n10.fx + by.v1 * n11.fx + by.s0 * n10.fxy + by.s1 * n11.fxy;
+    return bx.v0 * P0 + bx.v1 * P1 + bx.s0 * Q0 + bx.s1 * Q1;
+}
+
 std::string_view trim(std::string_view s) {
     while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
     while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
@@ -496,7 +540,7 @@ public:
                 path, xs.front(), xs.back(), ys.front(), ys.back(), a_f));
         ax_.init(std::move(xs));
         ay_.init(std::move(ys));
-        compute_slopes();
+        compute_slopes(ax_, ay_, nodes_);
         compute_stream_integrals();
 
         x_inlet_ = ax_.v[0] + 0.01 * ax_.width(0);
@@ -513,6 +557,7 @@ public:
                         "flow must enter the grid across x = x_min (mean flow along +x)",
                         path, ux, x_inlet_, y));
             }
+        estimate_interpolation_error();
     }
 
     std::string name() const override { return "grid"; }
@@ -603,7 +648,67 @@ public:
         return (circle_psi_extremum(r, 1.0) - circle_psi_extremum(r, -1.0)) / (2.0 * velocity() * fiber_radius());
     }
 
+    double interpolation_error() const override { return error_bulk_; }
+    double interpolation_error_near_fiber() const override { return error_near_; }
+
 private:
+    // The Richardson-style estimate of the interpolation error (see the header): the interpolant
+    // of the grid with every other node line removed (nodes 0, 2, 4, ... of each axis; an even
+    // node count leaves the last cell out) against the full-resolution interpolant at the centres
+    // of the fine cells. There the fine interpolant's leading O(h^3) error term vanishes (along
+    // each axis it is h^3 u''' t (1 - t) (1 - 2 t) / 6, from the slopes' h^2 u''' / 6, zero at
+    // t = 1/2), while the coarse one's is within 3 % of its largest (t = 1/4 or 3/4 of a coarse
+    // cell: 0.09375 against the maximum sqrt(3)/18 = 0.0962), so the difference is the coarse
+    // error near its worst and the fine error is that / 2^3 (third order). Next to the fiber the
+    // error is O(h) (the kink between the stored interior and the flow) and the difference is
+    // taken as the fine error itself ((coarse - fine) / (2^1 - 1)). (The simpler comparison of the
+    // coarse interpolant with the stored values at the removed nodes samples only t = 0 or 1/2 of
+    // the coarse cells, where the h^3 term vanishes: it underestimated the Kuwabara error 4-7x.)
+    // "Next to the fiber": the coarse interpolant's stencil, coarse nodes I-1 .. I+2 of each axis
+    // (all fine nodes within 2 coarse = 4 fine cells of the cell), holds a node inside r < a_f.
+    // Points inside the fiber are skipped. O(nodes), one evaluation of each interpolant per cell.
+    void estimate_interpolation_error() {
+        constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+        error_bulk_ = error_near_ = nan;
+        const std::size_t nx = ax_.v.size(), ny = ay_.v.size();
+        const std::size_t cnx = (nx + 1) / 2, cny = (ny + 1) / 2;  // coarse nodes: the even ones
+        if (cnx < 4 || cny < 4) return;                            // too few to decimate
+        Axis cx, cy;
+        std::vector<double> xs(cnx), ys(cny);
+        for (std::size_t I = 0; I < cnx; ++I) xs[I] = ax_.v[2 * I];
+        for (std::size_t J = 0; J < cny; ++J) ys[J] = ay_.v[2 * J];
+        cx.init(std::move(xs));
+        cy.init(std::move(ys));
+        std::vector<Node> coarse(cnx * cny);
+        for (std::size_t I = 0; I < cnx; ++I)
+            for (std::size_t J = 0; J < cny; ++J) coarse[I * cny + J].f = nodes_[2 * I * ny + 2 * J].f;
+        compute_slopes(cx, cy, coarse);
+        const double a2 = fiber_radius() * fiber_radius();
+        auto inside = [&](std::size_t i, std::size_t j) { return ax_.v[i] * ax_.v[i] + ay_.v[j] * ay_.v[j] < a2; };
+        double bulk = -1.0, near = -1.0;
+        for (std::size_t I = 0; I + 1 < cnx; ++I)
+            for (std::size_t J = 0; J + 1 < cny; ++J) {
+                // the coarse stencil: coarse nodes I-1 .. I+2 (clamped), i.e. fine 2 (I-1) .. 2 (I+2)
+                const std::size_t i_lo = 2 * (I > 0 ? I - 1 : 0), i_hi = 2 * std::min(I + 2, cnx - 1);
+                const std::size_t j_lo = 2 * (J > 0 ? J - 1 : 0), j_hi = 2 * std::min(J + 2, cny - 1);
+                bool is_near = false;
+                for (std::size_t i = i_lo; i <= i_hi && !is_near; ++i)
+                    for (std::size_t j = j_lo; j <= j_hi && !is_near; ++j) is_near = inside(i, j);
+                for (std::size_t i = 2 * I; i < 2 * I + 2; ++i)
+                    for (std::size_t j = 2 * J; j < 2 * J + 2; ++j) {
+                        const double x = ax_.v[i] + 0.5 * ax_.width(i), y = ay_.v[j] + 0.5 * ay_.width(j);
+                        if (x * x + y * y < a2) continue;  // inside the fiber: not flow
+                        const Eigen::Array2d fine = interpolated_value(ax_, ay_, nodes_, i, 0.5, j, 0.5);
+                        const Eigen::Array2d crs = interpolated_value(cx, cy, coarse, I, (x - cx.v[I]) * cx.inv_w[I],
+                                                                      J, (y - cy.v[J]) * cy.inv_w[J]);
+                        double& m = is_near ? near : bulk;
+                        m = std::max(m, (fine - crs).matrix().norm());
+                    }
+            }
+        if (bulk >= 0.0) error_bulk_ = bulk / 8.0;  // third order: the coarse error / 2^3
+        if (near >= 0.0) error_near_ = near;        // first order: (coarse - fine) / (2^1 - 1)
+    }
+
     // max (side = +1, upper half) or min (side = -1, lower half) of psi on the circle of radius
     // r, P(phi) = r (-cos(phi), side sin(phi)), phi in [0, pi] from the front point.
     double circle_psi_extremum(double r, double side) const {
@@ -639,28 +744,6 @@ private:
         return side * best;
     }
 
-    void compute_slopes() {
-        const std::size_t nx = ax_.v.size(), ny = ay_.v.size();
-        for (std::size_t j = 0; j < ny; ++j)
-            for (std::size_t i = 0; i < nx; ++i) {
-                const auto [i0, w] = slope_stencil(ax_.v, i);
-                Eigen::Array2d d = Eigen::Array2d::Zero();
-                for (std::size_t k = 0; k < 3; ++k) d += w[k] * nodes_[(i0 + k) * ny + j].f;
-                nodes_[i * ny + j].fx = d;
-            }
-        for (std::size_t i = 0; i < nx; ++i)
-            for (std::size_t j = 0; j < ny; ++j) {
-                const auto [j0, w] = slope_stencil(ay_.v, j);
-                Eigen::Array2d d = Eigen::Array2d::Zero(), dx = Eigen::Array2d::Zero();
-                for (std::size_t k = 0; k < 3; ++k) {
-                    d += w[k] * nodes_[i * ny + j0 + k].f;
-                    dx += w[k] * nodes_[i * ny + j0 + k].fx;
-                }
-                nodes_[i * ny + j].fy = d;
-                nodes_[i * ny + j].fxy = dx;
-            }
-    }
-
     // Along each x-line i: the cumulative integrals from y = 0 to the nodes of the 1-D Hermite
     // in y of u_x (values f, slopes fy) and of du_x/dx (values fx, slopes fxy).
     void compute_stream_integrals() {
@@ -690,6 +773,7 @@ private:
     std::vector<Node> nodes_;  // index i * ny + j
     std::vector<double> cum_;  // (2 i + q) * ny + j
     double x_inlet_ = 0.0, y_half_ = 0.0;
+    double error_bulk_ = 0.0, error_near_ = 0.0;  // estimate_interpolation_error(), m/s
 };
 
 // ---------------------------------------------------------------------------------------------

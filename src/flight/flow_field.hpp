@@ -59,6 +59,41 @@ public:
     virtual Eigen::Vector2d inlet_point(double psi) const = 0;
     // Pure interception efficiency F(1 + R) of the field (flow.md section 4), R = d_p / d_f.
     virtual double interception_efficiency(double R) const = 0;
+    // An estimate of the largest velocity error |u_field - u_true| of the field's interpolation,
+    // m/s (u_true: the flow the field's data were sampled from); 0 for the analytic fields, which
+    // are evaluated exactly. Only the grid field interpolates. Its estimate is computed once, at
+    // construction, Richardson-style: the interpolant of the grid with every other node line
+    // removed is compared with the full interpolant at the centres of the fine cells, and the
+    // difference is scaled by the interpolant's order of accuracy (flow_field.cpp has the details).
+    // Two numbers, as the error has two regimes:
+    //   interpolation_error(): the bulk, where the coarse interpolant's stencil holds no node
+    //     inside the fiber (roughly r > a_f + 4 h, h the grid spacing): the O(h^3) error of the
+    //     smooth flow, (coarse - fine) / 2^3. Kuwabara (solidity 0.05) sampled on uniform grids
+    //     over the cell with zeros inside the fiber: 1.0-1.4 times the true largest error in
+    //     r >= a_f + 4 h (h = a_f/8: 1.3e-4 against 1.1e-4 U0; a_f/16: 4.1e-5 against 3.0e-5 U0;
+    //     a_f/32: 7.9e-6 against 5.7e-6 U0). It falls by 3-5x (not 8x) on halving h because its
+    //     region reaches closer to the fiber, where the flow's third derivatives are larger; at a
+    //     fixed distance the error falls 8x. Between 2 h and 4 h from the surface the interpolant
+    //     is still third order but the estimate cannot see it: the true error there is up to ~3x
+    //     interpolation_error() (a_f/32) and is covered by the near-fiber number.
+    //   interpolation_error_near_fiber(): the rest of the flow, within ~4 h of the surface, where
+    //     the values stored inside the fiber (zeros, for a CFD export) meet the flow at a kink and
+    //     the error is O(h), largest in the cells cut by the surface: (coarse - fine) / (2^1 - 1).
+    //     Kuwabara as above: 0.9-1.1 times the true largest error in a_f <= r < a_f + 4 h
+    //     (a_f/16: 2.4e-2 against 2.2e-2 U0; a_f/32: 1.4e-2 against 1.2e-2 U0).
+    // How reliable: estimates, not bounds. They assume the sampled flow is smooth on the scale of
+    // 2 h (a feature the grid resolves but every other node line does not, e.g. a thin boundary
+    // layer, makes them too large; one the grid does not resolve is invisible to them) and, for
+    // the 2^3, a local refinement ratio of 2 (uniform or smoothly stretched grids). They are
+    // maxima over one point per cell (its centre). They say nothing about errors of
+    // the data themselves (the CFD solution's discretisation). NaN when the grid has fewer than 7
+    // nodes along an axis (too few to remove every other one), or has no cell in the region.
+    // Effect on the collision efficiency: |d phi| <~ (5 e_bulk + 2 e_near) / U0 for a cell-sized
+    // grid (the e_near term only for particles that come within ~4 h of the surface, R a_f <~ 4 h),
+    // pessimistic by orders of magnitude as the errors alternate in sign from cell to cell
+    // (tests/test_flow_field.cpp, GridFlow.PhiMatchesTheAnalyticKuwabaraField).
+    virtual double interpolation_error() const { return 0.0; }
+    virtual double interpolation_error_near_fiber() const { return 0.0; }
     double fiber_radius() const { return fiber_radius_; }
     double velocity() const { return velocity_; }
 
