@@ -91,6 +91,18 @@ int efficiency(const std::string& file, const std::vector<std::string>& override
         } else {
             window = 2.0 * (1.0 + f.particle.interception) * a;
         }
+        // the seeding window must lie inside the inlet (a cell boundary, or a grid's upstream edge)
+        const double y_max = f.flow->inlet().y_max;
+        if (window > y_max) {
+            if (f.scene.injection.window)
+                throw InputError(fmt::format("{}: injection.window = {:g} m is wider than the flow's inlet: allowed (0, {:.6g}] m",
+                                             f.scene.source, window, y_max));
+            if (lim && lim->any_hit && std::max(std::abs(lim->psi_upper), std::abs(lim->psi_lower)) / U > 0.999 * y_max)
+                throw InputError(fmt::format("{}: the capture window ({:.6g} m) reaches the edge of the flow's inlet ({:.6g} m): "
+                                             "the flow field does not cover the seeding window (enlarge the grid or lower flow.solidity)",
+                                             f.scene.source, std::max(std::abs(lim->psi_upper), std::abs(lim->psi_lower)) / U, y_max));
+            window = y_max;  // auto: the whole inlet holds the capture band with room to spare
+        }
         const int threads = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
         mc = flight::monte_carlo_efficiency(*f.flow, f.particle, f.scene.solver.flight, f.scene.injection.count,
                                             f.scene.injection.seed, window, threads,

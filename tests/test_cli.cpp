@@ -172,4 +172,7 @@ TEST(Cli, FlightInputErrorsExitTwo) {
     EXPECT_EQ(sol.code, 2) << sol.out;
     EXPECT_NE(sol.out.find("flow.solidity"), std::string::npos) << sol.out;
     EXPECT_EQ(run("trajectory " + scene("kuwabara_fiber.toml") + " --y0 1").code, 2);
+    const CliRun wide = run("efficiency " + scene("kuwabara_fiber.toml") + " --set injection.window=1e-3");
+    EXPECT_EQ(wide.code, 2) << wide.out;
+    EXPECT_NE(wide.out.find("injection.window"), std::string::npos) << wide.out;
 }
