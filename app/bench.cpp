@@ -75,10 +75,7 @@ int bench_impact(const BenchOptions& opt) {
     std::vector<double> vc_ref;
     std::vector<Case> cases;
     for (double alpha : kAlphas) {
-        NormalProblem p;
-        p.law = NormalModel::jkr;
-        p.alpha = alpha;
-        p.rupture_radius = rupture_radius(rule);
+        NormalProblem p = jkr_problem(rule, alpha, 1.0);
         const double vc = alpha == 0.0 ? std::sqrt(2.0 * (jkr::curve_energy(jkr::x_fold) - jkr::curve_energy(jkr::x_first_touch)))
                                        : critical_approach_speed(p, ref, 1e-11);
         vc_ref.push_back(vc);

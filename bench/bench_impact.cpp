@@ -20,15 +20,6 @@ namespace {
 // speeds v/v_c: just above v_c, moderate, fast
 const std::vector<double> kRatios = {1.01, 1.1, 1.5, 3.0, 10.0, 100.0};
 
-NormalProblem jkr_problem(double alpha, double v_hat) {
-    NormalProblem p;
-    p.law = NormalModel::jkr;
-    p.alpha = alpha;
-    p.rupture_radius = jkr::x_fold;
-    p.approach_speed = v_hat;
-    return p;
-}
-
 void run_bench(benchmark::State& state, ContactMethod method, double alpha) {
     const double rtol = std::pow(10.0, -double(state.range(0)));
     ContactSolverSpec sol;
@@ -44,7 +35,7 @@ void run_bench(benchmark::State& state, ContactMethod method, double alpha) {
     double max_err = 0.0, steps = 0.0;
     for (double r : kRatios) {
         // damped: scale the speeds by the undamped v_c (all still above the damped v_c)
-        const NormalProblem p = jkr_problem(alpha, r * vc0 * (alpha > 0 ? 1.6 : 1.0));
+        const NormalProblem p = jkr_problem(RuptureRule::critical_overlap, alpha, r * vc0 * (alpha > 0 ? 1.6 : 1.0));
         problems.push_back(p);
         exact.push_back(alpha == 0.0 ? std::sqrt(1.0 - 1.0 / (r * r))
                                      : integrate_normal_episode(p, ref_sol).exit_speed / p.approach_speed);

@@ -99,15 +99,6 @@ double pull_off_work(RuptureRule rule) {
     return JkrLaw::energy(qr) - JkrLaw::energy(q0);
 }
 
-NormalProblem jkr_problem(RuptureRule rule, double alpha, double p0) {
-    NormalProblem p;
-    p.law = NormalModel::jkr;
-    p.alpha = alpha;
-    p.rupture_radius = rupture_radius(rule);
-    p.approach_speed = p0;
-    return p;
-}
-
 ContactSolverSpec reference_solver(double rtol) {
     ContactSolverSpec s;
     s.rtol = rtol;

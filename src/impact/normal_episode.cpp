@@ -18,6 +18,15 @@ double law_energy(NormalModel law, double q) {
     return law == NormalModel::jkr ? JkrLaw::energy(q) : HertzLaw::energy(q);
 }
 
+NormalProblem jkr_problem(RuptureRule rule, double alpha, double approach_speed) {
+    NormalProblem p;
+    p.law = NormalModel::jkr;
+    p.alpha = alpha;
+    p.rupture_radius = rule == RuptureRule::critical_overlap ? jkr::x_fold : jkr::x_max_tension;
+    p.approach_speed = approach_speed;
+    return p;
+}
+
 EpisodeGeometry episode_geometry(const NormalProblem& pr) {
     if (pr.law == NormalModel::hertz) return {0.0, 0.0, 0.0, 0.0, 0.0};
     const double q0 = JkrLaw::from_radius(jkr::x_first_touch), qr = JkrLaw::from_radius(pr.rupture_radius);

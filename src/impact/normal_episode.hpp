@@ -68,6 +68,9 @@ struct NormalEpisode {
     EpisodeStats stats;
 };
 
+// A JKR problem in Chokshi units: dashpot alpha, rupture rule, approach speed v/v*, no first-contact loss.
+NormalProblem jkr_problem(RuptureRule rule, double alpha, double approach_speed);
+
 // Integrates one episode with the scene's contact solver. Throws NumericalError with the state.
 NormalEpisode integrate_normal_episode(const NormalProblem& problem, const ContactSolverSpec& solver);
 
