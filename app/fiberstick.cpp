@@ -65,14 +65,14 @@ int cmd_impact(const SceneArgs& a, bool as_json) {
     const impact::ImpactResult r =
         impact::resolve_normal_impact(setup, scene.impact.velocity, sol, scene.impact.mode, maps.get());
     if (as_json) {
-        json j = app::to_json(r, setup, sol);
+        json j = app::to_json(r, setup, sol, scene.impact.mode);
         j["scene"] = scene.source;
         j["version"] = FIBERSTICK_VERSION;
         print_json(j);
     } else {
         std::cout << fmt::format("fiberstick impact: {} (normal impact on a {} target)\n", scene.source,
                                  to_string(scene.target.kind))
-                  << app::readable(r, setup, sol);
+                  << app::readable(r, setup, sol, scene.impact.mode);
     }
     return 0;
 }
@@ -149,7 +149,7 @@ int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, co
         }
     }
     if (csv) std::cout << fmt::format("wrote {}\n", csv_path);
-    std::cout << app::readable_models(setup, sol);
+    std::cout << app::readable_models(setup, sol, scene.impact.mode);
     return 0;
 }
 

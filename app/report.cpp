@@ -25,9 +25,9 @@ json to_json(const impact::ContactSetup& c) {
     };
 }
 
-json models_json(const impact::ContactSetup& c, const ContactSolverSpec& solver) {
+json models_json(const impact::ContactSetup& c, const ContactSolverSpec& solver, ImpactMode mode) {
     json m = json::array();
-    for (const auto& x : impact::describe_models(c, solver))
+    for (const auto& x : impact::describe_models(c, solver, mode))
         m.push_back({{"piece", x.piece}, {"choice", x.choice}, {"reference", x.reference}});
     return m;
 }
@@ -42,7 +42,7 @@ static const char* stick_reason_name(impact::StickReason s) {
     return "none";
 }
 
-json to_json(const impact::ImpactResult& r, const impact::ContactSetup& c, const ContactSolverSpec& solver) {
+json to_json(const impact::ImpactResult& r, const impact::ContactSetup& c, const ContactSolverSpec& solver, ImpactMode mode) {
     const auto& e = r.energy;
     const auto& s = r.normalised.stats;
     json j = to_json(c);
@@ -76,7 +76,7 @@ json to_json(const impact::ImpactResult& r, const impact::ContactSetup& c, const
     if (r.error.contact_time) eb["contact_time_relative"] = *r.error.contact_time;
     if (r.error.max_overlap) eb["max_overlap_relative"] = *r.error.max_overlap;
     j["error_bound"] = eb;
-    j["models"] = models_json(c, solver);
+    j["models"] = models_json(c, solver, mode);
     return j;
 }
 
@@ -92,14 +92,15 @@ std::string readable_setup(const impact::ContactSetup& c) {
     return out;
 }
 
-std::string readable_models(const impact::ContactSetup& c, const ContactSolverSpec& solver) {
+std::string readable_models(const impact::ContactSetup& c, const ContactSolverSpec& solver, ImpactMode mode) {
     std::string out = "models and references:\n";
-    for (const auto& m : impact::describe_models(c, solver))
+    for (const auto& m : impact::describe_models(c, solver, mode))
         out += fmt::format("  {:<20} {}\n  {:<20}   [{}]\n", m.piece, m.choice, "", m.reference);
     return out;
 }
 
-std::string readable(const impact::ImpactResult& r, const impact::ContactSetup& c, const ContactSolverSpec& solver) {
+std::string readable(const impact::ImpactResult& r, const impact::ContactSetup& c, const ContactSolverSpec& solver,
+                     ImpactMode mode) {
     const auto& e = r.energy;
     const auto& s = r.normalised.stats;
     std::string out;
@@ -125,7 +126,7 @@ std::string readable(const impact::ImpactResult& r, const impact::ContactSetup& 
                            "iterations; error of e about {:.1e} (from the energy residual)\n",
                            to_string(s.method), solver.rtol, s.steps, s.rejected_steps, s.rhs_evals,
                            s.event_iterations, r.error.restitution);
-    out += readable_models(c, solver);
+    out += readable_models(c, solver, mode);
     return out;
 }
 

@@ -10,11 +10,14 @@ namespace fiberstick::app {
 
 nlohmann::json to_json(const impact::ContactSetup& setup);  // effective properties and scales
 nlohmann::json to_json(const impact::ImpactResult& r, const impact::ContactSetup& setup,
-                       const ContactSolverSpec& solver);
-nlohmann::json models_json(const impact::ContactSetup& setup, const ContactSolverSpec& solver);
+                       const ContactSolverSpec& solver, ImpactMode mode = ImpactMode::integrate);
+nlohmann::json models_json(const impact::ContactSetup& setup, const ContactSolverSpec& solver,
+                           ImpactMode mode = ImpactMode::integrate);
 
-std::string readable(const impact::ImpactResult& r, const impact::ContactSetup& setup, const ContactSolverSpec& solver);
-std::string readable_models(const impact::ContactSetup& setup, const ContactSolverSpec& solver);
+std::string readable(const impact::ImpactResult& r, const impact::ContactSetup& setup, const ContactSolverSpec& solver,
+                     ImpactMode mode = ImpactMode::integrate);
+std::string readable_models(const impact::ContactSetup& setup, const ContactSolverSpec& solver,
+                            ImpactMode mode = ImpactMode::integrate);
 std::string readable_setup(const impact::ContactSetup& setup);
 
 }  // namespace fiberstick::app

@@ -137,7 +137,7 @@ ImpactResult resolve_normal_impact(const ContactSetup& c, double velocity, const
     return r;
 }
 
-std::vector<ModelReference> describe_models(const ContactSetup& c, const ContactSolverSpec& solver) {
+std::vector<ModelReference> describe_models(const ContactSetup& c, const ContactSolverSpec& solver, ImpactMode mode) {
     std::vector<ModelReference> m;
     if (c.law == NormalModel::jkr) {
         m.push_back({"normal", "jkr",
@@ -180,6 +180,11 @@ std::vector<ModelReference> describe_models(const ContactSetup& c, const Contact
     }
     m.push_back({"effective_properties", "1/E* = sum (1-nu^2)/E, gamma = sqrt(gamma_i gamma_j) per surface, w = 2 gamma",
                  "Johnson 1985; Marshall 2009"});
+    if (mode != ImpactMode::integrate)
+        m.push_back({"impact_path",
+                     mode == ImpactMode::map ? "map: the universal impact map, certified per cell"
+                                             : fmt::format("auto: the impact map where its certified errors are <= rtol {}, else the integrator", solver.rtol),
+                     "fiberstick impact maps (src/impact/impact_map.hpp), built by the integrator below"});
     if (solver.method == ContactMethod::dopri5)
         m.push_back({"contact_integrator", fmt::format("dopri5 in the contact-radius variable, rtol {}", solver.rtol),
                      "Dormand & Prince 1980, J. Comput. Appl. Math. 6:19; Hairer, Norsett & Wanner 1993, Solving ODEs I"});

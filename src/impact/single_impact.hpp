@@ -62,7 +62,8 @@ struct ModelReference {
     std::string choice;     // "jkr", "critical_overlap", ...
     std::string reference;  // citation, one line
 };
-std::vector<ModelReference> describe_models(const ContactSetup& setup, const ContactSolverSpec& solver);
+std::vector<ModelReference> describe_models(const ContactSetup& setup, const ContactSolverSpec& solver,
+                                            ImpactMode mode = ImpactMode::integrate);
 
 // The critical sticking velocity v_c (m/s): impacts slower than v_c stick. Found by bracketed
 // root-finding (TOMS 748) on the episode's energy margin, which is smooth across v_c.
