@@ -153,6 +153,45 @@ int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, co
     return 0;
 }
 
+int cmd_map(bool as_json) {
+    impact::MapStore store(impact::MapStore::default_directory());
+    store.set_progress([last = -1](int done, int total) mutable {
+        const int pct = 100 * done / std::max(total, 1);
+        if (pct / 10 != last / 10) std::cerr << fmt::format("fiberstick: building an impact map: {}%\n", pct), last = pct;
+    });
+    json j = json::array();
+    std::string text = fmt::format("impact maps in {} (set FIBERSTICK_MAP_DIR to move them)\n",
+                                   impact::MapStore::default_directory().string());
+    for (RuptureRule rule : {RuptureRule::critical_overlap, RuptureRule::max_tension}) {
+        const impact::JkrImpactMap& m = store.jkr(rule);
+        const auto c = m.certificate();
+        const impact::MapGrid& g = m.grid();
+        j.push_back({{"rupture", to_string(rule)},
+                     {"file", store.file_for(rule).string()},
+                     {"event", store.last_event()},
+                     {"build_seconds", m.build_seconds()},
+                     {"alpha_range", {0.0, g.alpha_max}},
+                     {"grid", g.describe()},
+                     {"certified_error_restitution_max", c.restitution},
+                     {"certified_error_contact_time_max", c.contact_time},
+                     {"certified_error_max_overlap_max", c.max_overlap},
+                     {"certified_error_critical_speed_max", c.critical_speed},
+                     {"rebound_cells_within_1e-6", m.fraction_certified(1e-6)},
+                     {"rebound_cells_within_1e-8", m.fraction_certified(1e-8)}});
+        text += fmt::format(  // cells are log-spaced in p0 - p_c: this is a fraction of the map, not of speeds
+       
+            "  {}: {} ({}; built in {:.1f} s)\n    alpha in [0, {}]; largest certificates over all cells: e {:.2e}, contact time "
+            "{:.2e}, max overlap {:.2e}, p_c {:.2e} (relative), next to v_c where auto integrates;\n"
+            "    rebound cells certified to 1e-6 in e, contact time and overlap: {:.1f}%, to 1e-8: {:.1f}%\n",
+            to_string(rule), store.file_for(rule).string(), store.last_event().substr(0, store.last_event().find(' ')),
+            m.build_seconds(), g.alpha_max, c.restitution, c.contact_time, c.max_overlap, c.critical_speed,
+            100 * m.fraction_certified(1e-6), 100 * m.fraction_certified(1e-8));
+    }
+    if (as_json) print_json(j);
+    else std::cout << text;
+    return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -198,6 +237,10 @@ int main(int argc, char** argv) {
     traj_cmd->add_option("--y0", y0, "inlet height, m (the cell-boundary y for cell models)")->required();
     traj_cmd->add_option("--csv", traj_csv, "write t,x,y,z,vx,vy,vz to this CSV file");
 
+    CLI::App* map_cmd = app.add_subcommand("map", "build (once) and describe the universal impact maps and their certificates");
+    bool map_json = false;
+    map_cmd->add_flag("--json", map_json, "print as JSON");
+
     CLI::App* bench_cmd = app.add_subcommand("bench", "benchmarks that print work-precision figures");
     bench_cmd->require_subcommand(1);
     app::BenchOptions bench_opt;
@@ -224,6 +267,7 @@ int main(int argc, char** argv) {
         if (*vcrit_cmd) return cmd_vcrit(vcrit_args, vcrit_json, vcrit_tol);
         if (*rest_cmd) return cmd_restitution(rest_args, vmin, vmax, points, csv_path);
         if (*bench_impact_cmd) return app::bench_impact(bench_opt);
+        if (*map_cmd) return cmd_map(map_json);
         if (*bench_flight_cmd) return app::bench_flight(bench_opt);
         if (*eff_cmd) return app::efficiency(eff_args.file, eff_args.overrides, eff_opt);
         if (*traj_cmd) return app::trajectory(traj_args.file, traj_args.overrides, y0, traj_csv);

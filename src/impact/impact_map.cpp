@@ -292,6 +292,13 @@ std::optional<MapAnswer> JkrImpactMap::lookup(double alpha, double p0, double v)
     return a;
 }
 
+double JkrImpactMap::fraction_certified(double tol) const {
+    std::size_t ok = 0;
+    for (std::size_t k = 0; k < rb_err_e_.size(); ++k)
+        ok += rb_err_e_[k] <= tol && rb_err_T_[k] <= tol && rb_err_M_[k] <= tol;
+    return rb_err_e_.empty() ? 0.0 : double(ok) / double(rb_err_e_.size());
+}
+
 JkrImpactMap::Certificate JkrImpactMap::certificate() const {
     Certificate c{0, 0, 0, 0};
     for (float x : pc_err_) c.critical_speed = std::max(c.critical_speed, double(x));

@@ -70,6 +70,8 @@ public:
     // Largest certificate over the map: e (absolute), contact time, overlap and p_c (relative).
     struct Certificate { double restitution, contact_time, max_overlap, critical_speed; };
     Certificate certificate() const;
+    // Fraction of the rebound cells whose certificates (e, contact time, overlap) are all <= tol.
+    double fraction_certified(double tol) const;
     double build_seconds() const { return build_seconds_; }
 
     // Binary file with a header (magic, format version, key, payload checksum). load() returns
