@@ -54,12 +54,19 @@ fs::path fresh_dir(const std::string& name) {
     return d;
 }
 
+// ctest runs each test in its own process: the suite's map is built by the first one and loaded
+// from the cache by the others (which also exercises the cache).
 class ImpactMapTest : public ::testing::Test {
 protected:
-    static void SetUpTestSuite() { map_ = new JkrImpactMap(JkrImpactMap::build(RuptureRule::critical_overlap, small_grid())); }
-    static void TearDownTestSuite() { delete map_; }
+    static void SetUpTestSuite() {
+        store_ = new MapStore(fs::path(::testing::TempDir()) / "fiberstick_maps_fixture", small_grid());
+        map_ = &store_->jkr(RuptureRule::critical_overlap);
+    }
+    static void TearDownTestSuite() { delete store_; }
+    static MapStore* store_;
     static const JkrImpactMap* map_;
 };
+MapStore* ImpactMapTest::store_ = nullptr;
 const JkrImpactMap* ImpactMapTest::map_ = nullptr;
 
 }  // namespace
