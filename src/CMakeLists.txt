@@ -19,7 +19,9 @@ add_library(fiberstick_impact
   impact/normal_episode_cvode.cpp
   impact/critical_velocity.cpp
   impact/impact_map.cpp
-  impact/verlet_contact.cpp)
+  impact/verlet_contact.cpp
+  impact/oblique_impact.cpp
+  impact/quasi_static.cpp)
 target_include_directories(fiberstick_impact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fiberstick_impact PUBLIC fiberstick_core fiberstick_numerics Eigen3::Eigen Boost::boost PRIVATE fmt::fmt)
 
@@ -30,3 +32,8 @@ add_library(fiberstick_flight flight/flow_field.cpp
   flight/impact_coupling.cpp)
 target_include_directories(fiberstick_flight PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fiberstick_flight PUBLIC fiberstick_core fiberstick_numerics fiberstick_impact Eigen3::Eigen PRIVATE fmt::fmt)
+
+# deposit: the deposited particles, their spatial index, statistics and outputs
+add_library(fiberstick_deposit deposit/deposit.cpp deposit/statistics.cpp deposit/output.cpp)
+target_include_directories(fiberstick_deposit PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(fiberstick_deposit PUBLIC fiberstick_flight Eigen3::Eigen PRIVATE fmt::fmt fiberstick_warnings)
