@@ -18,3 +18,8 @@ namespace fiberstick::app {
 // `fiberstick bench flight`: time per trajectory and phi error against run time (Kuwabara).
 int bench_flight(const BenchOptions& options);
 }  // namespace fiberstick::app
+
+namespace fiberstick::app {
+// `fiberstick bench oblique`: time per oblique (3-D) impact against its error, and stuck particles to rest.
+int bench_oblique(const BenchOptions& options);
+}  // namespace fiberstick::app

@@ -4,8 +4,10 @@
 #include "core/scene.hpp"
 #include "fiberstick_version.hpp"
 #include "impact/impact_map.hpp"
+#include "impact/oblique_impact.hpp"
 #include "impact/single_impact.hpp"
 #include "bench.hpp"
+#include "oblique_report.hpp"
 #include "flight_commands.hpp"
 #include "report.hpp"
 
@@ -17,6 +19,7 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -57,23 +60,77 @@ std::unique_ptr<impact::MapStore> maps_for(const Scene& scene) {
     return store;
 }
 
-int cmd_impact(const SceneArgs& a, bool as_json) {
+// The scene's constant external load (impact.external), in the impact frame.
+std::optional<impact::ConstantLoad> scene_load(const Scene& scene) {
+    if (!scene.impact.external) return std::nullopt;
+    impact::Load l;
+    for (int i = 0; i < 3; ++i) l.force[i] = scene.impact.external->force[i], l.torque[i] = scene.impact.external->torque[i];
+    return impact::ConstantLoad(l);
+}
+
+// The approach angles of a command: --angle values, else the scene's impact.angle.
+std::vector<double> angles_of(const Scene& scene, const std::vector<double>& cli) {
+    for (double a : cli)
+        if (!(a >= 0.0 && a < 90.0))
+            throw InputError(fmt::format("--angle {} is out of range: allowed [0, 90) degrees", a));
+    return cli.empty() ? std::vector<double>{scene.impact.angle} : cli;
+}
+
+// True when an impact needs the 3-D engine: an angle, a spin or an external load.
+bool needs_oblique(const Scene& scene, double angle) { return angle != 0.0 || scene.impact.oblique(); }
+
+struct ObliqueRun {
+    impact::ObliqueResult result;
+    app::ObliqueSummary summary;
+};
+ObliqueRun run_oblique(const Scene& scene, const impact::ContactSetup& setup, double velocity, double angle) {
+    const impact::TargetGeometry target = impact::impact_frame_target(scene);
+    const impact::ParticleState touch = impact::impact_frame_touch(scene, velocity, angle);
+    const auto load = scene_load(scene);
+    ObliqueRun o;
+    o.result = impact::resolve_oblique_impact(setup, target, touch, load ? &*load : nullptr, scene.solver.contact);
+    o.summary = app::summarise(o.result, touch, target, angle);
+    return o;
+}
+
+int cmd_impact(const SceneArgs& a, bool as_json, const std::vector<double>& cli_angles) {
     const Scene scene = load_scene_file(a.file, a.overrides);
     const impact::ContactSetup setup = impact::make_contact_setup(scene);
     const ContactSolverSpec& sol = scene.solver.contact;
-    const auto maps = maps_for(scene);
-    const impact::ImpactResult r =
-        impact::resolve_normal_impact(setup, scene.impact.velocity, sol, scene.impact.mode, maps.get());
-    if (as_json) {
-        json j = app::to_json(r, setup, sol, scene.impact.mode);
-        j["scene"] = scene.source;
-        j["version"] = FIBERSTICK_VERSION;
-        print_json(j);
-    } else {
-        std::cout << fmt::format("fiberstick impact: {} (normal impact on a {} target)\n", scene.source,
-                                 to_string(scene.target.kind))
-                  << app::readable(r, setup, sol, scene.impact.mode);
+    const std::vector<double> angles = angles_of(scene, cli_angles);
+    json all = json::array();
+    for (double angle : angles) {
+        json j;
+        if (needs_oblique(scene, angle)) {
+            if (scene.impact.mode == ImpactMode::map)
+                throw InputError("impact.mode = \"map\": the impact maps cover normal impacts only; an oblique impact "
+                                 "(impact.angle, impact.spin or [impact.external]) is integrated: use \"integrate\" or \"auto\"");
+            const ObliqueRun o = run_oblique(scene, setup, scene.impact.velocity, angle);
+            if (as_json) j = app::to_json(o.result, o.summary, setup, sol);
+            else
+                std::cout << fmt::format("fiberstick impact: {} (oblique impact on a {} target)\n", scene.source,
+                                         to_string(scene.target.kind))
+                          << app::readable(o.result, o.summary, setup, sol);
+        } else {
+            const auto maps = maps_for(scene);
+            const impact::ImpactResult r =
+                impact::resolve_normal_impact(setup, scene.impact.velocity, sol, scene.impact.mode, maps.get());
+            if (as_json) {
+                j = app::to_json(r, setup, sol, scene.impact.mode);
+                j["angle"] = 0.0;
+            } else {
+                std::cout << fmt::format("fiberstick impact: {} (normal impact on a {} target)\n", scene.source,
+                                         to_string(scene.target.kind))
+                          << app::readable(r, setup, sol, scene.impact.mode);
+            }
+        }
+        if (as_json) {
+            j["scene"] = scene.source;
+            j["version"] = FIBERSTICK_VERSION;
+            all.push_back(j);
+        }
     }
+    if (as_json) print_json(angles.size() == 1 ? all[0] : all);
     return 0;
 }
 
@@ -103,7 +160,8 @@ int cmd_vcrit(const SceneArgs& a, bool as_json, double tol) {
     return 0;
 }
 
-int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, const std::string& csv_path) {
+int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, const std::string& csv_path,
+                    const std::vector<double>& cli_angles) {
     if (!(vmin > 0.0) || !(vmax >= vmin) || !std::isfinite(vmax))
         throw InputError(fmt::format("restitution: need 0 < --vmin <= --vmax (finite), got --vmin {} --vmax {}", vmin, vmax));
     if (points < 1 || points > 1000000)
@@ -111,6 +169,7 @@ int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, co
     const Scene scene = load_scene_file(a.file, a.overrides);
     const impact::ContactSetup setup = impact::make_contact_setup(scene);
     const ContactSolverSpec& sol = scene.solver.contact;
+    const std::vector<double> angles = angles_of(scene, cli_angles);
     const auto maps = maps_for(scene);
 
     std::ofstream csv;
@@ -118,34 +177,68 @@ int cmd_restitution(const SceneArgs& a, double vmin, double vmax, int points, co
         csv.open(csv_path);
         if (!csv) throw InputError(fmt::format("restitution: cannot write --csv file '{}'", csv_path));
         csv << "velocity,outcome,restitution,contact_time,max_overlap,initial_kinetic,first_contact,dashpot,"
-               "rupture,stored_in_contact,final_kinetic,residual,path,error_restitution\n";
+               "rupture,stored_in_contact,final_kinetic,residual,path,error_restitution,"
+               "angle,tangential_restitution,rebound_angle,exit_spin,sliding,rolling,twisting,external_work\n";
     }
     std::cout << fmt::format("fiberstick restitution: {}\n", scene.source) << app::readable_setup(setup);
     if (setup.law == NormalModel::jkr) {
         ContactSolverSpec quick = sol;
         const impact::CriticalVelocity vc = impact::critical_velocity(setup, quick, 1e-8);
-        std::cout << fmt::format("critical sticking velocity v_c = {:.8g} m/s\n", vc.velocity);
+        std::cout << fmt::format("critical sticking velocity v_c = {:.8g} m/s (normal impact)\n", vc.velocity);
     }
-    std::cout << fmt::format("{:>14} {:>8} {:>13} {:>14} {:>14} {:>11}\n", "velocity_m/s", "outcome",
-                             "restitution", "contact_time_s", "max_overlap_m", "residual/KE");
-    for (int i = 0; i < points; ++i) {
-        const double v = points == 1 ? vmin : vmin * std::pow(vmax / vmin, double(i) / (points - 1));
-        impact::ImpactResult r;
-        try {
-            r = impact::resolve_normal_impact(setup, v, sol, scene.impact.mode, maps.get());
-        } catch (const NumericalError& e) {
-            throw NumericalError(fmt::format("at velocity {:.9g} m/s (rows before it are written): {}", v, e.what()));
-        }
-        const auto& e = r.energy;
-        std::cout << fmt::format("{:>14.6e} {:>8} {:>13.9f} {:>14.6e} {:>14.6e} {:>11.1e}\n", v,
-                                 impact::to_string(r.outcome), r.restitution, r.contact_time, r.max_overlap,
-                                 e.residual / e.reference);
-        if (csv) {
-            csv << fmt::format("{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{},{:.3g}\n",
-                               v, impact::to_string(r.outcome), r.restitution, r.contact_time, r.max_overlap,
-                               e.initial_kinetic, e.first_contact, e.dashpot, e.rupture, e.stored_in_contact,
-                               e.final_kinetic, e.residual, impact::to_string(r.path), r.error.restitution);
-            csv.flush();
+    std::cout << fmt::format("{:>7} {:>14} {:>17} {:>13} {:>13} {:>10} {:>14} {:>11}\n", "angle", "velocity_m/s", "outcome",
+                             "restitution", "tangential_e", "rebound", "contact_time_s", "residual/E");
+    for (double angle : angles) {
+        for (int i = 0; i < points; ++i) {
+            const double v = points == 1 ? vmin : vmin * std::pow(vmax / vmin, double(i) / (points - 1));
+            std::string row;
+            try {
+                if (needs_oblique(scene, angle)) {
+                    if (scene.impact.mode == ImpactMode::map)
+                        throw InputError("impact.mode = \"map\" covers normal impacts only: oblique impacts are integrated");
+                    const ObliqueRun o = run_oblique(scene, setup, v, angle);
+                    const auto& r = o.result;
+                    const auto& e = r.energy;
+                    const auto& sm = o.summary;
+                    const double rel = e.reference > 0 ? e.residual / e.reference : 0.0;
+                    std::cout << fmt::format("{:>7g} {:>14.6e} {:>17} {:>13.9f} {:>13} {:>10} {:>14.6e} {:>11.1e}\n", angle, v,
+                                             impact::to_string(r.outcome), sm.normal_restitution,
+                                             sm.tangential_restitution ? fmt::format("{:.9f}", *sm.tangential_restitution) : "-",
+                                             sm.rebound_angle ? fmt::format("{:.4f}", *sm.rebound_angle) : "-",
+                                             r.contact_time, rel);
+                    if (csv)
+                        row = fmt::format(
+                            "{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},integrate,{:.3g},"
+                            "{:.17g},{},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n",
+                            v, impact::to_string(r.outcome), sm.normal_restitution, r.contact_time, r.max_overlap,
+                            e.initial_kinetic, e.first_contact, e.dashpot, e.rupture, e.stored_in_contact, e.final_kinetic,
+                            e.residual, std::abs(rel), angle,
+                            sm.tangential_restitution ? fmt::format("{:.17g}", *sm.tangential_restitution) : "",
+                            sm.rebound_angle ? fmt::format("{:.17g}", *sm.rebound_angle) : "", r.exit.spin.y(), e.sliding,
+                            e.rolling, e.twisting, e.external_work);
+                } else {
+                    const impact::ImpactResult r = impact::resolve_normal_impact(setup, v, sol, scene.impact.mode, maps.get());
+                    const auto& e = r.energy;
+                    std::cout << fmt::format("{:>7g} {:>14.6e} {:>17} {:>13.9f} {:>13} {:>10} {:>14.6e} {:>11.1e}\n", angle, v,
+                                             impact::to_string(r.outcome), r.restitution, "-", "-", r.contact_time,
+                                             e.residual / e.reference);
+                    if (csv)
+                        row = fmt::format(
+                            "{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{},{:.3g},"
+                            "0,,{},0,0,0,0,0\n",
+                            v, impact::to_string(r.outcome), r.restitution, r.contact_time, r.max_overlap,
+                            e.initial_kinetic, e.first_contact, e.dashpot, e.rupture, e.stored_in_contact,
+                            e.final_kinetic, e.residual, impact::to_string(r.path), r.error.restitution,
+                            r.outcome == impact::Outcome::rebound ? "0" : "");
+                }
+            } catch (const NumericalError& e) {
+                throw NumericalError(fmt::format("at velocity {:.9g} m/s, angle {} deg (rows before it are written): {}", v,
+                                                 angle, e.what()));
+            }
+            if (csv) {
+                csv << row;
+                csv.flush();
+            }
         }
     }
     if (csv) std::cout << fmt::format("wrote {}\n", csv_path);
@@ -205,9 +298,14 @@ int main(int argc, char** argv) {
     int points = 0;
     std::string csv_path;
 
-    CLI::App* impact_cmd = app.add_subcommand("impact", "one normal impact of the scene's particle on its target");
+    std::vector<double> impact_angles, rest_angles;
+    CLI::App* impact_cmd = app.add_subcommand(
+        "impact", "one impact of the scene's particle on its target (normal, or oblique in 3-D with --angle)");
     add_scene_args(impact_cmd, impact_args);
-    impact_cmd->add_flag("--json", impact_json, "print the result as JSON");
+    impact_cmd->add_flag("--json", impact_json, "print the result as JSON (an array for several angles)");
+    impact_cmd->add_option("--angle", impact_angles, "approach angle(s) to the surface normal, degrees in [0, 90); "
+                                                     "comma-separated for a sweep (default: impact.angle)")
+        ->delimiter(',');
 
     CLI::App* vcrit_cmd = app.add_subcommand("vcrit", "critical sticking velocity (m/s) of the scene's contact");
     add_scene_args(vcrit_cmd, vcrit_args);
@@ -220,6 +318,9 @@ int main(int argc, char** argv) {
     rest_cmd->add_option("--vmax", vmax, "largest approach speed, m/s")->required();
     rest_cmd->add_option("--points", points, "number of speeds (log spaced)")->required();
     rest_cmd->add_option("--csv", csv_path, "also write the curve to this CSV file");
+    rest_cmd->add_option("--angle", rest_angles, "approach angle(s) to the surface normal, degrees in [0, 90); "
+                                                 "comma-separated: one curve per angle (default: impact.angle)")
+        ->delimiter(',');
 
     SceneArgs eff_args, traj_args;
     app::EfficiencyOptions eff_opt;
@@ -251,6 +352,11 @@ int main(int argc, char** argv) {
     bench_impact_cmd->add_option("--min-time", bench_opt.min_seconds, "seconds of timing per method and impact")
         ->capture_default_str()
         ->check(CLI::Range(1e-4, 10.0));
+    CLI::App* bench_oblique_cmd = bench_cmd->add_subcommand(
+        "oblique", "time per oblique 3-D impact against its error (rtol 1e-6..1e-10), and stuck particles to rest");
+    bench_oblique_cmd->add_flag("--json", bench_opt.json, "print the table as JSON");
+    bench_oblique_cmd->add_option("--csv", bench_opt.csv, "also write the table to this CSV file");
+    bench_oblique_cmd->add_option("--min-time", bench_opt.min_seconds, "seconds of timing per case")->capture_default_str();
     CLI::App* bench_flight_cmd = bench_cmd->add_subcommand(
         "flight", "time per trajectory and phi error against run time (Kuwabara cell)");
     bench_flight_cmd->add_flag("--json", bench_opt.json, "print the table as JSON");
@@ -263,10 +369,11 @@ int main(int argc, char** argv) {
         return code == 0 ? 0 : 2;
     }
     try {
-        if (*impact_cmd) return cmd_impact(impact_args, impact_json);
+        if (*impact_cmd) return cmd_impact(impact_args, impact_json, impact_angles);
         if (*vcrit_cmd) return cmd_vcrit(vcrit_args, vcrit_json, vcrit_tol);
-        if (*rest_cmd) return cmd_restitution(rest_args, vmin, vmax, points, csv_path);
+        if (*rest_cmd) return cmd_restitution(rest_args, vmin, vmax, points, csv_path, rest_angles);
         if (*bench_impact_cmd) return app::bench_impact(bench_opt);
+        if (*bench_oblique_cmd) return app::bench_oblique(bench_opt);
         if (*map_cmd) return cmd_map(map_json);
         if (*bench_flight_cmd) return app::bench_flight(bench_opt);
         if (*eff_cmd) return app::efficiency(eff_args.file, eff_args.overrides, eff_opt);

@@ -44,7 +44,8 @@ using namespace std::string_view_literals;
 // table are derived from these lists; they drive unknown-key detection and suggestions.
 
 constexpr std::string_view kTables[] = {
-    "particle", "target", "contact", "contact.damping", "impact", "solver", "solver.contact",
+    "particle", "target", "contact", "contact.damping", "contact.sliding", "contact.twisting",
+    "contact.rolling", "impact", "impact.external", "solver", "solver.contact",
     "fiber",    "flow",   "injection", "solver.flight",
 };
 
@@ -65,8 +66,20 @@ constexpr std::string_view kKeys[] = {
     "contact.fiber_radius_rule",
     "contact.damping.restitution",
     "contact.damping.alpha",
+    "contact.sliding.friction",
+    "contact.twisting.limit",
+    "contact.rolling.critical_angle",
+    "contact.rolling.damping",
     "impact.velocity",
+    "impact.angle",
+    "impact.spin",
     "impact.mode",
+    "impact.external.force",
+    "impact.external.torque",
+    "solver.contact.post_stick_rtol",
+    "solver.contact.quasi_static_tolerance",
+    "solver.contact.full_model_time",
+    "solver.contact.post_stick_time",
     "solver.contact.method",
     "solver.contact.rtol",
     "solver.contact.atol",
@@ -116,6 +129,8 @@ constexpr Choice<ImpactMode> kImpactModes[] = {
     {"integrate", ImpactMode::integrate}, {"map", ImpactMode::map}, {"auto", ImpactMode::automatic}};
 constexpr Choice<FirstContactLoss::Kind> kLossKinds[] = {
     {"off", FirstContactLoss::Kind::off}, {"snap_on", FirstContactLoss::Kind::snap_on}};
+constexpr Choice<TwistingLimit> kTwistingLimits[] = {
+    {"two_thirds_radius", TwistingLimit::two_thirds_radius}, {"hertz_pressure", TwistingLimit::hertz_pressure}};
 constexpr Choice<FlowModel> kFlowModels[] = {
     {"uniform", FlowModel::uniform}, {"potential", FlowModel::potential},
     {"kuwabara", FlowModel::kuwabara}, {"happel", FlowModel::happel},
@@ -158,6 +173,11 @@ constexpr Range kMaxSteps{10.0, kInf, true, false};
 constexpr Range kFinite{-kInf, kInf, false, false};
 constexpr Range kSolidity{0.0, 0.5, false, false};
 constexpr Range kCount{1.0, 1e9, true, true};
+constexpr Range kFriction{0.0, 10.0, true, true};
+constexpr Range kCriticalAngle{0.0, 1.0, false, true};
+constexpr Range kAngle{0.0, 90.0, true, false};
+constexpr Range kQuasiStaticTolerance{1e-16, 1e-2, true, true};
+constexpr Range kFullModelTime{1.0, 1e7, true, true};
 
 // ---------------------------------------------------------------------------------------------
 // Small helpers: names, suggestions, value text.
@@ -557,6 +577,9 @@ std::optional<DampingSpec> read_damping(const SceneReader& r, std::string_view s
     return d;
 }
 
+std::array<double, 3> read_vector_node(const SceneReader& r, std::string_view key, const toml::node* n,
+                                        std::string_view expected);
+
 // flow.gravity: an array of 3 finite numbers (m/s^2), or false for none.
 std::optional<std::array<double, 3>> read_gravity(const SceneReader& r,
                                                   std::optional<std::array<double, 3>> fallback) {
@@ -569,6 +592,12 @@ std::optional<std::array<double, 3>> read_gravity(const SceneReader& r,
         if (!b->get()) return std::nullopt;
         r.fail(key, fmt::format("{} is not allowed: use {}", subject(key, *n), expected));
     }
+    return read_vector_node(r, key, n, expected);
+}
+
+// An array of 3 finite numbers.
+std::array<double, 3> read_vector_node(const SceneReader& r, std::string_view key, const toml::node* n,
+                                        std::string_view expected) {
     const toml::array* a = n->as_array();
     if (!a) r.fail_type(key, *n, expected);
     if (a->size() != 3)
@@ -714,14 +743,52 @@ Scene build_scene(const SceneReader& r, std::string source,
         r.choice("contact.fiber_radius_rule", kFiberRadiusRules, s.contact.fiber_radius_rule);
     s.contact.damping = read_damping(r, s.source);
 
+    if (r.find("contact.sliding")) {
+        SlidingSpec sl;
+        sl.friction = r.number("contact.sliding.friction", kFriction, sl.friction);
+        s.contact.sliding = sl;
+    }
+    if (r.find("contact.twisting")) {
+        if (!s.contact.sliding)
+            throw InputError(fmt::format(
+                "{}: [contact.twisting] needs a [contact.sliding] table: the twisting limit uses the "
+                "sliding friction coefficient (contact.sliding.friction)",
+                r.table_origin("contact.twisting")));
+        TwistingSpec tw;
+        tw.limit = r.choice("contact.twisting.limit", kTwistingLimits, tw.limit);
+        s.contact.twisting = tw;
+    }
+    if (r.find("contact.rolling")) {
+        RollingSpec ro;
+        ro.critical_angle = r.number("contact.rolling.critical_angle", kCriticalAngle, ro.critical_angle);
+        ro.damping = r.number("contact.rolling.damping", kAlpha, ro.damping);
+        s.contact.rolling = ro;
+    }
+
     s.impact.velocity = r.number("impact.velocity", kPositive, s.impact.velocity);
+    s.impact.angle = r.number("impact.angle", kAngle, s.impact.angle);
+    if (const toml::node* n = r.find("impact.spin"))
+        s.impact.spin = read_vector_node(r, "impact.spin", n, "an array of 3 numbers (rad/s), e.g. [0.0, 0.0, 0.0]");
     s.impact.mode = r.choice("impact.mode", kImpactModes, s.impact.mode);
+    if (r.find("impact.external")) {
+        ExternalLoadSpec ex;
+        if (const toml::node* n = r.find("impact.external.force"))
+            ex.force = read_vector_node(r, "impact.external.force", n, "an array of 3 numbers (N), e.g. [0.0, 0.0, 0.0]");
+        if (const toml::node* n = r.find("impact.external.torque"))
+            ex.torque = read_vector_node(r, "impact.external.torque", n, "an array of 3 numbers (N m), e.g. [0.0, 0.0, 0.0]");
+        s.impact.external = ex;
+    }
 
     auto& sc = s.solver.contact;
     sc.method = r.choice("solver.contact.method", kContactMethods, sc.method);
     sc.rtol = r.number("solver.contact.rtol", kRtol, sc.rtol);
     sc.atol = r.number("solver.contact.atol", kAtol, sc.atol);
     sc.max_steps = r.integer("solver.contact.max_steps", kMaxSteps).value_or(sc.max_steps);
+    sc.post_stick_rtol = r.number("solver.contact.post_stick_rtol", kRtol, sc.post_stick_rtol);
+    sc.quasi_static_tolerance =
+        r.number("solver.contact.quasi_static_tolerance", kQuasiStaticTolerance, sc.quasi_static_tolerance);
+    sc.full_model_time = r.number("solver.contact.full_model_time", kFullModelTime, sc.full_model_time);
+    sc.post_stick_time = r.number("solver.contact.post_stick_time", kPositive, sc.post_stick_time);
 
     auto& sf = s.solver.flight;
     sf.rtol = r.number("solver.flight.rtol", kRtol, sf.rtol);
@@ -773,6 +840,7 @@ const char* to_string(RuptureRule v) { return name_of<RuptureRule>(kRuptureRules
 const char* to_string(FiberRadiusRule v) { return name_of<FiberRadiusRule>(kFiberRadiusRules, v); }
 const char* to_string(ContactMethod v) { return name_of<ContactMethod>(kContactMethods, v); }
 const char* to_string(ImpactMode v) { return name_of<ImpactMode>(kImpactModes, v); }
+const char* to_string(TwistingLimit v) { return name_of<TwistingLimit>(kTwistingLimits, v); }
 const char* to_string(FlowModel v) { return name_of<FlowModel>(kFlowModels, v); }
 const char* to_string(DragLaw v) { return name_of<DragLaw>(kDragLaws, v); }
 const char* to_string(StokesLength v) { return name_of<StokesLength>(kStokesLengths, v); }

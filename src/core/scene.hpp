@@ -44,21 +44,50 @@ struct DampingSpec {
     std::optional<double> alpha;        // dashpot coefficient, >= 0
 };
 
+// Tangential pieces (contact.md section 4); each is on when its table is present.
+struct SlidingSpec {
+    double friction = 0.3;  // mu_f; limit |F_s| <= mu_f |F_ne + 2 F_C|
+};
+enum class TwistingLimit { two_thirds_radius, hertz_pressure };  // (2/3) a  |  (3 pi / 16) a
+struct TwistingSpec {
+    TwistingLimit limit = TwistingLimit::two_thirds_radius;  // uses the sliding friction
+};
+struct RollingSpec {
+    double critical_angle = 0.01;  // theta_crit, rad
+    double damping = 0.0;          // alpha_R: eta_R = alpha_R sqrt(I k_R R) (dimensionless)
+};
+
 struct ContactSpec {
     NormalModel normal = NormalModel::jkr;
     RuptureRule rupture = RuptureRule::critical_overlap;
     FirstContactLoss first_contact_loss;
     FiberRadiusRule fiber_radius_rule = FiberRadiusRule::cross;
     std::optional<DampingSpec> damping;  // absent table = no damping
+    std::optional<SlidingSpec> sliding;
+    std::optional<TwistingSpec> twisting;
+    std::optional<RollingSpec> rolling;
+    bool tangential() const { return sliding || twisting || rolling; }
 };
 
 // How a contact episode is resolved: always integrated; from the universal impact map (an
 // error outside its range); or the map where its certified error is within solver.contact.rtol.
 enum class ImpactMode { integrate, map, automatic };
 
+// A constant external force and torque on the particle during and after the contact, in the
+// impact frame (surface normal +z at the first contact point, tangential approach along +x).
+struct ExternalLoadSpec {
+    std::array<double, 3> force{};   // N
+    std::array<double, 3> torque{};  // N m
+};
+
 struct ImpactSpec {
     double velocity = 1.0;  // approach speed, m/s
+    double angle = 0.0;     // degrees between the approach velocity and the surface normal, [0, 90)
+    std::array<double, 3> spin{};  // particle spin before contact, rad/s (impact frame)
     ImpactMode mode = ImpactMode::integrate;
+    std::optional<ExternalLoadSpec> external;
+    // True when the episode needs the 3-D engine (else the two-state normal integration).
+    bool oblique() const { return angle != 0.0 || spin != std::array<double, 3>{} || external.has_value(); }
 };
 
 // ---- flight (flow.md) ----
@@ -99,6 +128,14 @@ struct ContactSolverSpec {
     double rtol = 1e-8;
     double atol = 1e-12;
     std::int64_t max_steps = 200000;  // per contact episode
+    // After a stick (3-D engine): the full contact model runs, at relative tolerance
+    // post_stick_rtol, until the normal oscillation's energy is below quasi_static_tolerance
+    // (in F_C delta_C; the well is ~1.5 deep) or for at most full_model_time (in t*), then the
+    // reduced quasi-static description takes over, for at most post_stick_time (s).
+    double post_stick_rtol = 1e-6;
+    double quasi_static_tolerance = 1e-3;
+    double full_model_time = 50.0;
+    double post_stick_time = 1e-3;
 };
 
 // Flight tolerances act on positions scaled by the fiber radius and velocities by U0.
@@ -142,6 +179,7 @@ const char* to_string(ContactMethod);
 const char* to_string(FlowModel);
 const char* to_string(DragLaw);
 const char* to_string(StokesLength);
-const char* to_string(ImpactMode);  // "integrate", "map", "auto"
+const char* to_string(ImpactMode);
+const char* to_string(TwistingLimit);  // "integrate", "map", "auto"
 
 }  // namespace fiberstick

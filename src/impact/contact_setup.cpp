@@ -63,6 +63,10 @@ ContactSetup make_contact_setup(const Scene& scene) {
     }
     c.rupture = scene.contact.rupture;
     c.first_contact_loss = scene.contact.first_contact_loss;
+    c.sliding = scene.contact.sliding;
+    c.twisting = scene.contact.twisting;
+    c.rolling = scene.contact.rolling;
+    c.particle_radius = 0.5 * d;
     if (scene.contact.damping) {
         const DampingSpec& dmp = *scene.contact.damping;
         if (dmp.alpha) {

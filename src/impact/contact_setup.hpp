@@ -3,6 +3,7 @@
 // computed once per scene. Pieces the scene does not enable are recorded as absent.
 #include "core/scene.hpp"
 
+#include <optional>
 #include <string>
 
 namespace fiberstick::impact {
@@ -17,6 +18,12 @@ struct ContactSetup {
     double alpha = 0.0;              // dashpot coefficient (contact.md section 4)
     bool alpha_from_restitution = false;
     double target_restitution = 1.0;  // when alpha_from_restitution
+    // tangential pieces (contact.md section 4); absent = off
+    std::optional<SlidingSpec> sliding;
+    std::optional<TwistingSpec> twisting;
+    std::optional<RollingSpec> rolling;
+    bool tangential() const { return sliding || twisting || rolling; }
+    double particle_radius = 0.0;   // r_p, the lever arm of the tangential force
 
     // effective properties, SI
     double radius = 0.0;            // R

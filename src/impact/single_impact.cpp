@@ -180,6 +180,31 @@ std::vector<ModelReference> describe_models(const ContactSetup& c, const Contact
     }
     m.push_back({"effective_properties", "1/E* = sum (1-nu^2)/E, gamma = sqrt(gamma_i gamma_j) per surface, w = 2 gamma",
                  "Johnson 1985; Marshall 2009"});
+    if (c.sliding)
+        m.push_back({"sliding",
+                     fmt::format("spring-dashpot-slider k_T = 8 G* a, eta_T = eta_N, |F_s| <= mu_f |F_ne + 2 F_C|, mu_f = {}; "
+                                 "stick-slip switches located as events",
+                                 c.sliding->friction),
+                     "Cundall & Strack 1979, Geotechnique 29:47; Marshall 2009 eq. 43"});
+    if (c.twisting)
+        m.push_back({"twisting",
+                     fmt::format("k_Q = k_T a^2/2, eta_Q = eta_T a^2/2, limit {} mu_f |F_ne + 2 F_C|",
+                                 c.twisting->limit == TwistingLimit::two_thirds_radius ? "(2/3) a" : "(3 pi/16) a"),
+                     "Marshall 2009; Dominik & Tielens 1996, Phil. Mag. A 73:1279"});
+    if (c.rolling)
+        m.push_back({"rolling",
+                     fmt::format("k_R = 4 F_C (a/a0)^(3/2) on xi_r = R theta_r, limit theta_crit R, theta_crit = {} rad, "
+                                 "damping alpha_R = {}{}",
+                                 c.rolling->critical_angle, c.rolling->damping,
+                                 c.law == NormalModel::jkr ? "" : " (no adhesion: k_R = 0, rolling is free)"),
+                     "Dominik & Tielens 1995, Phil. Mag. A 72:783; Marshall 2009"});
+    if (c.tangential())
+        m.push_back({"post_stick",
+                     fmt::format("full model until the normal oscillation is below {} F_C delta_C (at most {} t*, rtol {}), "
+                                 "then quasi-static rolling/sliding at the equilibrium overlap for at most {} s",
+                                 solver.quasi_static_tolerance, solver.full_model_time, solver.post_stick_rtol,
+                                 solver.post_stick_time),
+                     "fiberstick (src/impact/oblique_impact.hpp); resistances as above"});
     if (mode != ImpactMode::integrate)
         m.push_back({"impact_path",
                      mode == ImpactMode::map ? "map: the universal impact map, certified per cell"

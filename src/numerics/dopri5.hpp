@@ -60,7 +60,8 @@ public:
             // max norm of the scaled error estimate (stricter than Hairer's RMS norm)
             double e = 0.0;
             for (int i = 0; i < N; ++i) {
-                const double sc = set_.atol + set_.rtol * std::max(std::abs(y_[i]), std::abs(y1[i]));
+                const double sc = (scaled_atol_ ? set_.atol * atol_scale_[i] : set_.atol) +
+                                  set_.rtol * std::max(std::abs(y_[i]), std::abs(y1[i]));
                 e = std::max(e, std::abs(err[i]) / sc);
             }
             if (std::isnan(err.sum())) e = err.sum();
@@ -134,6 +135,59 @@ public:
         return out;
     }
 
+    // Locates a sign change of a function g(y, f) of the state (and its derivative) within the
+    // last accepted step (the caller saw g change sign between y_prev() and y()). Illinois
+    // regula falsi on the step length, each trial a full RK step from the start of the step, to
+    // |g| <= g_tol or a relative step-length bracket of 1e-14.
+    template <class G>
+    Located locate_fn(G&& g, double g_tol = 0.0) {
+        double lo = 0.0, hi = h_prev_;
+        double glo = g(y_prev_, f_prev_);
+        double ghi = g(y_, f_);
+        Located out{s_, y_, f_};
+        int side = 0;
+        double h_last = -1.0;
+        if ((glo > 0) == (ghi > 0)) {  // no sign change (a switch left g at rounding level): stay at the start
+            out.s = s_prev_, out.y = y_prev_, out.f = f_prev_;
+            return out;
+        }
+        for (int k = 0; k < 60; ++k) {
+            double h = (glo * hi - ghi * lo) / (glo - ghi);
+            if (!(h > lo && h < hi)) h = 0.5 * (lo + hi);
+            attempt(y_prev_, f_prev_, h, out.y, out.f, nullptr);
+            ++stats_.event_iterations;
+            out.s = s_prev_ + h;
+            const double gv = g(out.y, out.f);
+            const bool still = std::abs(h - h_last) <= 1e-13 * std::abs(h_prev_);
+            h_last = h;
+            if (std::abs(gv) <= g_tol || still || hi - lo <= 1e-14 * std::abs(h_prev_)) break;
+            if ((gv > 0) == (glo > 0)) {
+                lo = h, glo = gv;
+                if (side == -1) ghi *= 0.5;
+                side = -1;
+            } else {
+                hi = h, ghi = gv;
+                if (side == 1) glo *= 0.5;
+                side = 1;
+            }
+        }
+        return out;
+    }
+    // Restarts from a located (or modified) state, e.g. after a mode switch at an event.
+    void restart(double s0, const Vec& y0, double step) {
+        s_ = s0;
+        y_ = y0;
+        eval(y_, f_);
+        last_rejected_ = false;
+        h_ = step > 0.0 ? step : initial_step();
+        s_prev_ = s_, y_prev_ = y_, f_prev_ = f_, h_prev_ = 0.0;
+    }
+    // Changes the tolerances from the next step on (e.g. looser once an episode's outcome is decided).
+    void set_tolerances(double rtol, double atol) { set_.rtol = rtol, set_.atol = atol; }
+    // Per-component scales of the absolute tolerance (atol * scale[i]), for states of unequal size.
+    void set_atol_scale(const Vec& scale) { atol_scale_ = scale, scaled_atol_ = true; }
+    // The right-hand side with its current mode (for event functions and diagnostics).
+    Rhs& rhs() { return rhs_; }
     double s() const { return s_; }
     double s_prev() const { return s_prev_; }
     double last_step() const { return h_prev_; }
@@ -213,6 +267,8 @@ private:
     double s_prev_ = 0.0, h_prev_ = 0.0;
     Vec y_prev_, f_prev_;
     Dopri5Stats stats_;
+    Vec atol_scale_ = Vec::Ones();
+    bool scaled_atol_ = false;
 };
 
 }  // namespace fiberstick::numerics

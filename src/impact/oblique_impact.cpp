@@ -1,0 +1,688 @@
+#include "impact/oblique_impact.hpp"
+
+#include "core/errors.hpp"
+#include "impact/contact_laws.hpp"
+#include "impact/normal_episode.hpp"
+#include "impact/quasi_static.hpp"
+#include "impact/single_impact.hpp"
+#include "numerics/dopri5.hpp"
+
+#include <Eigen/Geometry>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <optional>
+
+namespace fiberstick::impact {
+
+using Eigen::Vector3d;
+
+const char* to_string(ObliqueOutcome o) {
+    switch (o) {
+        case ObliqueOutcome::rebound: return "rebound";
+        case ObliqueOutcome::stick: return "stick";
+        case ObliqueOutcome::stick_after_roll: return "stick_after_roll";
+        case ObliqueOutcome::stick_after_slide: return "stick_after_slide";
+        case ObliqueOutcome::detached: return "detached";
+        case ObliqueOutcome::moving: return "moving";
+    }
+    return "?";
+}
+
+Vector3d outward_normal(const TargetGeometry& t, const Vector3d& x) {
+    switch (t.kind) {
+        case TargetKind::flat: return t.direction;
+        case TargetKind::sphere: return (x - t.point).normalized();
+        case TargetKind::fiber: {
+            Vector3d d = x - t.point;
+            d -= d.dot(t.direction) * t.direction;
+            return d.normalized();
+        }
+    }
+    return t.direction;
+}
+
+double height_above(const TargetGeometry& t, const Vector3d& x) {
+    switch (t.kind) {
+        case TargetKind::flat: return (x - t.point).dot(t.direction);
+        case TargetKind::sphere: return (x - t.point).norm() - t.radius;
+        case TargetKind::fiber: {
+            Vector3d d = x - t.point;
+            d -= d.dot(t.direction) * t.direction;
+            return d.norm() - t.radius;
+        }
+    }
+    return 0.0;
+}
+
+TargetGeometry impact_frame_target(const Scene& s) {
+    TargetGeometry t;
+    t.kind = s.target.kind;
+    t.radius = 0.5 * s.target.diameter;
+    switch (t.kind) {
+        case TargetKind::flat: t.point = Vector3d::Zero(), t.direction = Vector3d::UnitZ(); t.radius = 0.0; break;
+        case TargetKind::fiber: t.point = Vector3d(0, 0, -t.radius), t.direction = Vector3d::UnitY(); break;
+        case TargetKind::sphere: t.point = Vector3d(0, 0, -t.radius); break;
+    }
+    return t;
+}
+
+ParticleState impact_frame_touch(const Scene& s, double velocity, double angle_degrees) {
+    ParticleState p;
+    const double th = angle_degrees * std::numbers::pi / 180.0;
+    p.position = Vector3d(0, 0, 0.5 * s.particle.diameter);
+    p.velocity = velocity * Vector3d(std::sin(th), 0.0, -std::cos(th));
+    p.spin = Vector3d(s.impact.spin[0], s.impact.spin[1], s.impact.spin[2]);
+    return p;
+}
+
+namespace {
+
+constexpr int N = 23;
+using Vec = Eigen::Matrix<double, N, 1>;
+// state layout (normalised): shape variable, velocity, spin, displacement of the centre from
+// its position at touch, time, sliding spring (or slip direction), twisting angle, rolling
+// displacement (or slip direction), and the works of the normal dashpot, sliding, twisting,
+// rolling and the external load.
+enum : int { Q = 0, V = 1, W = 4, X = 7, T = 10, S = 11, PHI = 14, R = 15, ED = 18, ES = 19, ET = 20, ER = 21, EX = 22 };
+
+enum class Spring { off, stick, slip };
+
+struct Modes {
+    Spring slide = Spring::off, twist = Spring::off, roll = Spring::off;
+    double twist_sign = 1.0;  // slip direction of the twist (sign of the trial torque)
+};
+
+// Parameters of the normalised full model (units of the normal problem: length L, time T,
+// velocity L/T, mass m, force m L / T^2).
+struct Params {
+    NormalModel law = NormalModel::jkr;
+    double alpha = 0.0;
+    double pull_off = 0.0;   // F_C (1 for JKR, 0 for Hertz)
+    double A = 0.0;          // contact radius a = A q^2
+    double kappa = 0.0;      // k_T = 8 G a = kappa q^2
+    double mu = 0.0;
+    double twist_factor = 2.0 / 3.0;  // limit (2/3) a mu |F + 2 F_C|  (or 3 pi / 16)
+    double theta_c = 0.0, R = 0.0, alpha_roll = 0.0;
+    double rp = 0.0, I = 0.0;
+    TargetKind kind = TargetKind::flat;
+    Vector3d base = Vector3d::Zero();  // centre at touch minus the target's point, in L (curved)
+    Vector3d dir = Vector3d::UnitZ();  // flat normal or fiber axis
+    // external load (SI) and conversions
+    const ExternalLoad* load = nullptr;
+    Vector3d x0 = Vector3d::Zero();
+    double L = 1.0, Tu = 1.0, Fu = 1.0;
+};
+
+// Everything the right-hand side computes at a state, for events and mode switches.
+struct Eval {
+    double q, p, g, F, Flim;
+    Vector3d n, ndot, vs, Om_r;
+    double Om_t;
+    double k_T, eta, k_Q, eta_Q, Mtc, k_R, eta_R, Mrc;
+    // trial (stick) values and the slip-to-stick loading rates, in s-time
+    Vector3d u_s, u_r;
+    double u_t;
+    double rate_s = 0.0, rate_t = 0.0, rate_r = 0.0;
+    Vector3d Fs, Mr;
+    double Mt;
+    Vector3d acc, alpha_dot;  // dv/dt, dOmega/dt
+    Load ext;
+};
+
+template <class Law>
+struct FullModel {
+    const Params* P;
+    Modes m;
+
+    void evaluate(const Vec& y, Eval& e, Vec* f) const {
+        const Params& p = *P;
+        e.q = y[Q];
+        const LawPoint lp = Law::at(e.q);
+        const LawSlopes ls = Law::slopes(e.q);
+        e.g = lp.g, e.F = lp.F;
+        const Vector3d v = y.template segment<3>(V), Om = y.template segment<3>(W);
+        const Vector3d Xd = y.template segment<3>(X);
+        // normal and its rate (the tangent plane turns as the centre moves over a curved target)
+        if (p.kind == TargetKind::flat) {
+            e.n = p.dir, e.ndot.setZero();
+        } else {
+            Vector3d c = p.base + Xd;
+            Vector3d vt = v;
+            if (p.kind == TargetKind::fiber) c -= c.dot(p.dir) * p.dir, vt -= vt.dot(p.dir) * p.dir;
+            const double rho = c.norm();
+            e.n = c / rho;
+            e.ndot = (vt - vt.dot(e.n) * e.n) / rho;
+        }
+        const Vector3d& n = e.n;
+        e.p = -v.dot(n);
+        const double p_n = e.p;
+        const double q = e.q, q2 = q * q;
+        const double a = p.A * q2;
+        e.eta = p.alpha * lp.c;
+        const double deta = p.alpha * ls.dc * p_n;  // d eta / ds
+        e.k_T = p.kappa * q2;
+        const double dk_T = 2.0 * p.kappa * q * p_n;
+        // Marshall (2009) eq. 43: |F_s| <= mu |F_ne + 2 F_C|
+        const double fl = lp.F + 2.0 * p.pull_off;
+        e.Flim = p.mu * std::abs(fl);
+        const double dFlim = p.mu * (fl >= 0 ? 1.0 : -1.0) * ls.dF * p_n;
+        // slip velocity at the contact point, contact.md section 4
+        e.vs = v - v.dot(n) * n - p.rp * Om.cross(n);
+        e.Om_t = Om.dot(n);
+        e.Om_r = Om - e.Om_t * n;
+
+        // forces and torques from the current modes
+        const double fn = lp.F + p.alpha * lp.c * p_n;  // normal: elastic-adhesive + dashpot
+        e.Fs.setZero(), e.Mr.setZero(), e.Mt = 0.0;
+        const Vector3d xi = y.template segment<3>(S);
+        if (m.slide == Spring::stick) {
+            e.u_s = e.k_T * xi + e.eta * e.vs;
+            e.Fs = -e.u_s;
+        } else if (m.slide == Spring::slip) {
+            e.u_s = e.Flim * xi;  // xi holds the unit slip direction
+            e.Fs = -e.u_s;
+        }
+        e.k_Q = 0.5 * e.k_T * a * a, e.eta_Q = 0.5 * e.eta * a * a;
+        e.Mtc = p.twist_factor * a * e.Flim;
+        if (m.twist == Spring::stick) {
+            e.u_t = e.k_Q * y[PHI] + e.eta_Q * e.Om_t;
+            e.Mt = -e.u_t;
+        } else if (m.twist == Spring::slip) {
+            e.u_t = m.twist_sign * e.Mtc;
+            e.Mt = -e.u_t;
+        }
+        // Dominik & Tielens (1995) rolling: k_R = 4 F_C (a/a0)^(3/2), limit at theta_c R
+        e.k_R = 4.0 * p.pull_off * q2 * q;
+        e.eta_R = p.alpha_roll * std::sqrt(p.I * e.k_R * p.R);
+        e.Mrc = e.k_R * p.theta_c * p.R;
+        const Vector3d xr = y.template segment<3>(R);
+        if (m.roll == Spring::stick) {
+            e.u_r = e.k_R * xr + e.eta_R * e.Om_r;
+            e.Mr = -e.u_r;
+        } else if (m.roll == Spring::slip) {
+            e.u_r = e.Mrc * xr;
+            e.Mr = -e.u_r;
+        }
+        if (p.load) {
+            const Load l = p.load->at(y[T] * p.Tu, p.x0 + p.L * Xd, v * (p.L / p.Tu), Om / p.Tu);
+            e.ext.force = l.force / p.Fu;
+            e.ext.torque = l.torque / (p.Fu * p.L);
+        } else {
+            e.ext = Load{};
+        }
+        e.acc = fn * n + e.Fs + e.ext.force;
+        const Vector3d torque = -p.rp * n.cross(e.Fs) + e.Mt * n + e.Mr + e.ext.torque;
+        e.alpha_dot = torque / p.I;
+
+        // loading rates of slipping springs (d|trial|/ds - d limit/ds; < 0: the spring re-sticks)
+        if (m.slide == Spring::slip || m.twist == Spring::slip || m.roll == Spring::slip) {
+            const Vector3d vs_dot = e.acc - (e.acc.dot(n) + v.dot(e.ndot)) * n - v.dot(n) * e.ndot -
+                                    p.rp * (e.alpha_dot.cross(n) + Om.cross(e.ndot));
+            if (m.slide == Spring::slip) {
+                const Vector3d xi_eff = (e.u_s - e.eta * e.vs) / std::max(e.k_T, 1e-300);
+                const Vector3d du = dk_T * xi_eff + e.g * (e.k_T * e.vs + e.eta * vs_dot) + deta * e.vs;
+                e.rate_s = xi.dot(du) - dFlim;
+                if (f) {
+                    const Vector3d perp = du - xi.dot(du) * xi;
+                    f->template segment<3>(S) = perp / std::max(e.Flim, 1e-300) - e.g * xi.dot(e.ndot) * n;
+                }
+            }
+            const double Omt_dot = e.alpha_dot.dot(n) + Om.dot(e.ndot);
+            if (m.twist == Spring::slip) {
+                const double dk_Q = 3.0 * p.kappa * p.A * p.A * q2 * q2 * q * p_n;
+                const double deta_Q = 0.5 * p.A * p.A * (deta * q2 * q2 + 4.0 * e.eta * q2 * q * p_n);
+                const double phi_eff = (e.u_t - e.eta_Q * e.Om_t) / std::max(e.k_Q, 1e-300);
+                const double du = dk_Q * phi_eff + e.g * (e.k_Q * e.Om_t + e.eta_Q * Omt_dot) + deta_Q * e.Om_t;
+                const double dMtc = p.twist_factor * (2.0 * p.A * q * p_n * e.Flim + a * dFlim);
+                e.rate_t = m.twist_sign * du - dMtc;
+            }
+            if (m.roll == Spring::slip) {
+                const double dk_R = 12.0 * p.pull_off * q2 * p_n;
+                const double deta_R = e.k_R > 0 ? 0.75 * e.eta_R * 2.0 * p_n / q : 0.0;
+                const Vector3d Omr_dot = e.alpha_dot - Omt_dot * n - e.Om_t * e.ndot;
+                const Vector3d xr_eff = (e.u_r - e.eta_R * e.Om_r) / std::max(e.k_R, 1e-300);
+                const Vector3d du = dk_R * xr_eff + e.g * (e.k_R * p.R * e.Om_r + e.eta_R * Omr_dot) + deta_R * e.Om_r;
+                e.rate_r = xr.dot(du) - dk_R * p.theta_c * p.R;
+                if (f) {
+                    const Vector3d perp = du - xr.dot(du) * xr;
+                    f->template segment<3>(R) = perp / std::max(e.Mrc, 1e-300) - e.g * xr.dot(e.ndot) * n;
+                }
+            }
+        }
+        if (!f) return;
+        Vec& d = *f;
+        const double g = e.g;
+        d[Q] = p_n;
+        d.template segment<3>(V) = g * e.acc;
+        d.template segment<3>(W) = g * e.alpha_dot;
+        d.template segment<3>(X) = g * v;
+        d[T] = g;
+        if (m.slide == Spring::stick) d.template segment<3>(S) = g * (e.vs - xi.dot(e.ndot) * n);
+        else if (m.slide == Spring::off) d.template segment<3>(S).setZero();
+        d[PHI] = m.twist == Spring::stick ? g * e.Om_t : 0.0;
+        if (m.roll == Spring::stick) d.template segment<3>(R) = g * (p.R * e.Om_r - xr.dot(e.ndot) * n);
+        else if (m.roll == Spring::off) d.template segment<3>(R).setZero();
+        d[ED] = g * p.alpha * lp.c * p_n * p_n;
+        d[ES] = -g * e.Fs.dot(e.vs);
+        d[ET] = -g * e.Mt * e.Om_t;
+        d[ER] = -g * e.Mr.dot(e.Om_r);
+        d[EX] = g * (e.ext.force.dot(v) + e.ext.torque.dot(Om));
+    }
+    void operator()(const Vec& y, Vec& f) const {
+        Eval e;
+        evaluate(y, e, &f);
+    }
+};
+
+[[noreturn]] void fail(const char* why, const Vec& y, const Params& p) {
+    throw NumericalError(fmt::format(
+        "oblique contact integrator (dopri5) failed: {}; state (normalised) q = {:.10g}, v = ({:.6g}, "
+        "{:.6g}, {:.6g}), spin = ({:.6g}, {:.6g}, {:.6g}), t = {:.10g}; law {}, alpha = {:.6g}, friction {:.6g}",
+        why, y[Q], y[V], y[V + 1], y[V + 2], y[W], y[W + 1], y[W + 2], y[T], to_string(p.law), p.alpha, p.mu));
+}
+
+// Stick-or-slip of each spring at a state whose springs are in `m` (used at touch and after a switch).
+template <class Law>
+void choose_initial_modes(FullModel<Law>& model, Vec& y) {
+    Eval e;
+    model.evaluate(y, e, nullptr);
+    if (model.m.slide == Spring::stick && e.u_s.norm() > e.Flim) {
+        model.m.slide = Spring::slip;
+        const Vector3d dir = e.u_s.norm() > 0 ? Vector3d(e.u_s.normalized()) : Vector3d(e.vs.normalized());
+        y.template segment<3>(S) = dir;
+    }
+    if (model.m.twist == Spring::stick && std::abs(e.u_t) > e.Mtc) {
+        model.m.twist = Spring::slip;
+        model.m.twist_sign = e.u_t >= 0 ? 1.0 : -1.0;
+    }
+    if (model.m.roll == Spring::stick && e.u_r.norm() > e.Mrc) {
+        model.m.roll = Spring::slip;
+        y.template segment<3>(R) = e.u_r.normalized();
+    }
+}
+
+double kinetic(const Vec& y, const Params& p) {
+    return 0.5 * y.template segment<3>(V).squaredNorm() + 0.5 * p.I * y.template segment<3>(W).squaredNorm();
+}
+
+// Equilibrium shape variable under a normal load f (normalised, + pushes away from the surface):
+// F(q) = -f on the stable branch. nullopt: no equilibrium (pulled off).
+template <class Law>
+std::optional<double> equilibrium_q(double f) {
+    if constexpr (std::is_same_v<Law, JkrLaw>) {
+        const auto x = jkr_radius_under_load(-f);
+        if (!x) return std::nullopt;
+        return std::sqrt(*x);
+    } else {
+        if (-f <= 0.0) return std::nullopt;  // Hertz: a tensile load pulls it off
+        return std::pow(-f, 1.0 / 6.0);      // q^6 = F
+    }
+}
+
+struct FullRun {
+    enum class End { rupture, quasi_static } end = End::rupture;
+    Vec y;
+    bool stick_certain = false;
+    double max_q = 0.0;
+    numerics::Dopri5Stats stats;
+    std::int64_t slip_events = 0;
+    Modes modes;
+};
+
+template <class Law>
+FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& sol, double q_rupture,
+                 double d_stick, bool watch_turn) {
+    FullModel<Law> model{&P, modes};
+    choose_initial_modes(model, y0);
+    const double speed = std::max({1e-3, y0.template segment<3>(V).norm(), P.rp * y0.template segment<3>(W).norm()});
+    numerics::Dopri5Settings set{sol.rtol, sol.atol, sol.max_steps, 1e-3 / speed};
+    using Ode = numerics::Dopri5<N, FullModel<Law>>;
+    // Absolute tolerance per component: max(atol, rtol/100) on each component's natural scale
+    // (springs and positions cross zero; a bare atol of 1e-12 there costs steps for nothing).
+    set.atol = std::max(sol.atol, 1e-2 * sol.rtol);
+    Vec scale = Vec::Ones();
+    scale.segment<3>(V).setConstant(speed);
+    scale.segment<3>(W).setConstant(speed / P.rp);
+    scale.segment<3>(X).setConstant(speed);
+    scale[PHI] = 1.0 / std::max(P.A, 1.0);
+    scale.segment<3>(R).setConstant(std::max(1.0, P.theta_c * P.R));
+    scale.segment<5>(ED).setConstant(std::max(1.0, 0.5 * speed * speed));
+    FullRun out;
+    const double rtol_after = std::max(sol.rtol, sol.post_stick_rtol);
+    const double atol_after = std::max(sol.atol, 1e-2 * rtol_after);
+    if (P.pull_off > 0.0 && d_stick <= 0.0) {
+        // below the rupture energy from the touch on: the stick is certain already
+        out.stick_certain = true;
+        set.rtol = rtol_after, set.atol = atol_after;
+    }
+    Ode ode(model, set);
+    ode.set_atol_scale(scale);
+    ode.init(0.0, y0);
+    out.max_q = y0[Q];
+    bool turned = !watch_turn;
+    double t_turn = 0.0;
+    const bool adhesive = P.pull_off > 0.0;
+    Eval e0, e1;
+    ode.rhs().evaluate(ode.y(), e0, nullptr);
+    for (;;) {
+        const numerics::StepStatus st = ode.step();
+        if (st != numerics::StepStatus::ok)
+            fail(st == numerics::StepStatus::too_many_steps ? "too many steps (solver.contact.max_steps)"
+                 : st == numerics::StepStatus::step_underflow ? "step size underflow"
+                                                              : "non-finite state",
+                 ode.y(), P);
+        FullModel<Law>& mdl = ode.rhs();
+        const Vec& ya = ode.y_prev();
+        const Vec& yb = ode.y();
+        mdl.evaluate(yb, e1, nullptr);
+        out.max_q = std::max(out.max_q, yb[Q]);
+
+        // Candidate events in this step; the earliest wins.
+        enum class Ev { none, rupture, turn, slide_slip, slide_stick, twist_slip, twist_stick, roll_slip, roll_stick, stick };
+        Ev ev = Ev::none;
+        double s_ev = ode.s();
+        Vec y_ev = yb;
+        auto consider = [&](Ev kind, const auto& loc) {
+            if (loc.s <= s_ev || ev == Ev::none) {
+                if (ev == Ev::none || loc.s < s_ev) ev = kind, s_ev = loc.s, y_ev = loc.y;
+            }
+        };
+        auto fn = [&](auto pick) {
+            return [&, pick](const Vec& yy, const Vec&) {
+                Eval ee;
+                mdl.evaluate(yy, ee, nullptr);
+                return pick(ee);
+            };
+        };
+        if (yb[Q] <= q_rupture) {
+            if (ya[Q] > q_rupture) consider(Ev::rupture, ode.locate(0, q_rupture));
+            else consider(Ev::rupture, typename Ode::Located{ode.s_prev(), ya, ya});  // restarted on the rupture point
+        }
+        if (!turned && e0.p > 0.0 && e1.p <= 0.0)
+            consider(Ev::turn, ode.locate_fn(fn([](const Eval& ee) { return ee.p; })));
+        const Modes& m = mdl.m;
+        if (m.slide == Spring::stick) {
+            auto g = [](const Eval& ee) { return ee.Flim - ee.u_s.norm(); };
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::slide_slip, ode.locate_fn(fn(g)));
+        } else if (m.slide == Spring::slip && e0.rate_s > 0 && e1.rate_s <= 0) {
+            consider(Ev::slide_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_s; })));
+        }
+        if (m.twist == Spring::stick) {
+            auto g = [](const Eval& ee) { return ee.Mtc - std::abs(ee.u_t); };
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::twist_slip, ode.locate_fn(fn(g)));
+        } else if (m.twist == Spring::slip && e0.rate_t > 0 && e1.rate_t <= 0) {
+            consider(Ev::twist_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_t; })));
+        }
+        if (m.roll == Spring::stick) {
+            auto g = [](const Eval& ee) { return ee.Mrc - ee.u_r.norm(); };
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::roll_slip, ode.locate_fn(fn(g)));
+        } else if (m.roll == Spring::slip && e0.rate_r > 0 && e1.rate_r <= 0) {
+            consider(Ev::roll_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_r; })));
+        }
+        if (adhesive && !out.stick_certain && ya[ED] < d_stick && yb[ED] >= d_stick)
+            consider(Ev::stick, ode.locate(ED, d_stick));
+
+        if (ev == Ev::none) {
+            e0 = e1;
+            // decay of the normal oscillation: switch to the quasi-static description
+            // the normal load includes the centripetal pull of a curved path (v . dn/dt)
+            const double fn_load = e1.ext.force.dot(e1.n) + yb.template segment<3>(V).dot(e1.ndot);
+            if (turned && (adhesive || fn_load < 0.0)) {
+                if (const auto qe = equilibrium_q<Law>(fn_load)) {
+                    const double osc = 0.5 * e1.p * e1.p + Law::energy(yb[Q]) - Law::energy(*qe) +
+                                       fn_load * (Law::overlap(yb[Q]) - Law::overlap(*qe));
+                    if (osc < sol.quasi_static_tolerance || yb[T] - t_turn > sol.full_model_time) {
+                        out.end = FullRun::End::quasi_static;
+                        out.y = yb;
+                        out.stick_certain = true;
+                        break;
+                    }
+                }
+            }
+            continue;
+        }
+        // A spring's loading rate (in s-time, a factor d delta/dq) vanishes at the fold, so its
+        // switch can coincide with the rupture there: the rupture wins.
+        if (ev != Ev::rupture && y_ev[Q] <= q_rupture + 1e-9) {
+            if (yb[Q] <= q_rupture) ev = Ev::rupture, y_ev = ya[Q] > q_rupture ? ode.locate(0, q_rupture).y : Vec(ya);
+        }
+        if (ev == Ev::rupture) {
+            out.end = FullRun::End::rupture;
+            out.y = y_ev;
+            break;
+        }
+        // A switch: restart from the located state with the new mode.
+        Vec y = y_ev;
+        Eval e;
+        mdl.evaluate(y, e, nullptr);
+        switch (ev) {
+            case Ev::turn: turned = true, t_turn = y[T]; break;
+            case Ev::stick:
+                out.stick_certain = true;
+                ode.set_tolerances(rtol_after, atol_after);
+                break;
+            case Ev::slide_slip:
+                mdl.m.slide = Spring::slip, y.template segment<3>(S) = e.u_s.normalized(); break;
+            case Ev::slide_stick:
+                // reset so the force sits exactly at the limit (contact.md section 4)
+                mdl.m.slide = Spring::stick;
+                y.template segment<3>(S) = (e.u_s - e.eta * e.vs) / e.k_T; break;
+            case Ev::twist_slip: mdl.m.twist = Spring::slip, mdl.m.twist_sign = e.u_t >= 0 ? 1.0 : -1.0; break;
+            case Ev::twist_stick: mdl.m.twist = Spring::stick, y[PHI] = (e.u_t - e.eta_Q * e.Om_t) / e.k_Q; break;
+            case Ev::roll_slip: mdl.m.roll = Spring::slip, y.template segment<3>(R) = e.u_r.normalized(); break;
+            case Ev::roll_stick:
+                mdl.m.roll = Spring::stick;
+                y.template segment<3>(R) = (e.u_r - e.eta_R * e.Om_r) / e.k_R; break;
+            default: break;
+        }
+        if (ev != Ev::turn && ev != Ev::stick) ++out.slip_events;
+        if (out.slip_events > 100000) fail("more than 100000 stick-slip switches (chattering)", y, P);
+        out.max_q = std::max(out.max_q, y[Q]);
+        ode.restart(s_ev, y, ode.next_step());
+        ode.rhs().evaluate(ode.y(), e0, nullptr);
+    }
+    out.stats = ode.stats();
+    out.modes = ode.rhs().m;
+    return out;
+}
+
+struct Frame {
+    Params P;
+    ProblemUnits u{};
+    NormalProblem pr;
+    double q_start = 0.0, q_rupture = 0.0;
+};
+
+Frame make_frame(const ContactSetup& c, const TargetGeometry& target, const ParticleState& touch,
+                 const ExternalLoad* load) {
+    Frame fr;
+    const Vector3d n = outward_normal(target, touch.position);
+    const double vn = std::max(0.0, -touch.velocity.dot(n));
+    const double vref = c.law == NormalModel::jkr ? vn : std::max(touch.velocity.norm(), 1e-6);
+    fr.pr = make_normal_problem(c, vref, &fr.u);
+    if (c.law == NormalModel::hertz) fr.pr.approach_speed = vn / vref;
+    Params& P = fr.P;
+    P.law = c.law;
+    P.alpha = c.alpha;
+    const ProblemUnits& u = fr.u;
+    P.L = u.length, P.Tu = u.time, P.Fu = u.energy / u.length;
+    P.pull_off = c.law == NormalModel::jkr ? 1.0 : 0.0;
+    P.A = c.law == NormalModel::jkr ? c.contact_radius_zero_load / u.length : std::sqrt(c.radius / u.length);
+    P.kappa = 8.0 * c.shear_modulus * P.A * u.length * u.length / P.Fu;
+    P.mu = c.sliding ? c.sliding->friction : 0.0;
+    if (c.twisting && c.twisting->limit == TwistingLimit::hertz_pressure) P.twist_factor = 3.0 * std::numbers::pi / 16.0;
+    if (c.rolling) P.theta_c = c.rolling->critical_angle, P.alpha_roll = c.rolling->damping;
+    P.R = c.radius / u.length;
+    P.rp = c.particle_radius / u.length;
+    P.I = c.moment_of_inertia / (c.mass * u.length * u.length);
+    P.kind = target.kind;
+    P.dir = target.kind == TargetKind::flat ? target.direction : target.direction.normalized();
+    P.base = (touch.position - target.point) / u.length;
+    P.load = load;
+    P.x0 = touch.position;
+    const EpisodeGeometry geo = episode_geometry(fr.pr);
+    fr.q_start = geo.q_start, fr.q_rupture = geo.q_rupture;
+    return fr;
+}
+
+Modes initial_modes(const ContactSetup& c) {
+    Modes m;
+    if (c.sliding) m.slide = Spring::stick;
+    if (c.twisting) m.twist = Spring::stick;
+    if (c.rolling && c.law == NormalModel::jkr) m.roll = Spring::stick;
+    return m;
+}
+
+void classify_rest(ObliqueResult& r, const ContactSetup& c) {
+    const double scale = c.law == NormalModel::jkr ? c.contact_radius_zero_load : 1e-3 * c.particle_radius;
+    const double roll = r.roll_angle * c.particle_radius;
+    const double moved = std::max(roll, r.slip_distance);
+    if (moved <= scale) r.outcome = ObliqueOutcome::stick;
+    else r.outcome = roll >= r.slip_distance ? ObliqueOutcome::stick_after_roll : ObliqueOutcome::stick_after_slide;
+}
+
+template <class Law>
+ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const ParticleState& touch,
+                      const ExternalLoad* load, const ContactSolverSpec& sol) {
+    const Frame fr = make_frame(c, target, touch, load);
+    const Params& P = fr.P;
+    const ProblemUnits& u = fr.u;
+    ObliqueResult r;
+    const Vector3d n0 = outward_normal(target, touch.position);
+    // first-contact loss on the normal relative velocity (contact.md section 4)
+    NormalEpisode tmp;
+    const double p0 = start_episode(fr.pr, tmp);
+    const double vn_in = fr.pr.approach_speed;
+    Vec y = Vec::Zero();
+    y[Q] = fr.q_start;
+    const Vector3d v_hat = touch.velocity / (u.length / u.time);
+    y.segment<3>(V) = v_hat + (vn_in - p0) * n0;  // the normal component reduced to p0
+    y.segment<3>(W) = touch.spin * u.time;
+    r.touch = touch;
+    r.touch.velocity = y.segment<3>(V) * (u.length / u.time);
+    const double E_u = u.energy;
+    r.energy.initial_kinetic = (0.5 * touch.velocity.squaredNorm() * c.mass + 0.5 * c.moment_of_inertia * touch.spin.squaredNorm());
+    r.energy.first_contact = tmp.energy.first_contact * E_u;
+    const EpisodeGeometry geo = episode_geometry(fr.pr);
+    const double d_stick = stick_dashpot_work(geo, p0);
+
+    // Phases: the full model from the touch; after a stick the reduced model; back to the full
+    // model when the reduced one loses its normal equilibrium (detachment), and so on.
+    const double vu = u.length / u.time;
+    double d_stick_phase = d_stick;
+    bool watch_turn = true;
+    for (int phase = 0;; ++phase) {
+        if (phase > 200) fail("more than 100 switches between the full and the reduced model", y, P);
+        const FullRun full = run_full<Law>(P, initial_modes(c), y, sol, fr.q_rupture, d_stick_phase, watch_turn);
+        r.stats.full_steps += full.stats.steps, r.stats.full_rejected += full.stats.rejected;
+        r.stats.rhs_evals += full.stats.rhs_evals;
+        r.stats.slip_events += full.slip_events;
+        r.stick_certain = r.stick_certain || full.stick_certain;
+        const Vec& ye = full.y;
+        r.max_overlap = std::max(r.max_overlap, Law::overlap(full.max_q) * u.length);
+        r.energy.dashpot += (ye[ED] - y[ED]) * E_u;
+        r.energy.sliding += (ye[ES] - y[ES]) * E_u;
+        r.energy.twisting += (ye[ET] - y[ET]) * E_u;
+        r.energy.rolling += (ye[ER] - y[ER]) * E_u;
+        r.energy.external_work += (ye[EX] - y[EX]) * E_u;
+        r.stats.full_model_time += (ye[T] - y[T]) * u.time;
+        r.contact_time = ye[T] * u.time;
+        r.exit.position = touch.position + u.length * ye.segment<3>(X);
+        r.exit.velocity = ye.segment<3>(V) * vu;
+        r.exit.spin = ye.segment<3>(W) / u.time;
+        r.normal_at_exit = outward_normal(target, r.exit.position);
+        if (full.end == FullRun::End::rupture) {
+            r.outcome = r.stick_certain ? ObliqueOutcome::detached : ObliqueOutcome::rebound;
+            r.energy.rupture = (geo.energy_rupture - geo.energy_start) * E_u;
+            r.energy.final_kinetic = kinetic(ye, P) * E_u;
+            break;
+        }
+        // to the reduced model: the overlap at equilibrium, the velocity tangential
+        ++r.stats.mode_switches;
+        const Vector3d n = r.normal_at_exit;
+        ParticleState st = r.exit;
+        st.velocity -= st.velocity.dot(n) * n;
+        const double ke_full = kinetic(ye, P) * E_u;
+        const double ke_red = 0.5 * c.mass * st.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * st.spin.squaredNorm();
+        const QuasiStaticEnd qs = run_quasi_static(c, target, st, r.contact_time, load, sol,
+                                                   std::max(0.0, sol.post_stick_time - r.stats.reduced_time));
+        r.stats.reduced_steps += qs.steps;
+        r.stats.rhs_evals += qs.rhs_evals;
+        r.stats.slip_events += qs.events;
+        r.stats.reduced_time += qs.time;
+        r.contact_time += qs.time;
+        r.slip_distance += qs.slip_distance, r.roll_angle += qs.roll_angle, r.twist_angle += qs.twist_angle;
+        r.energy.sliding += qs.sliding, r.energy.rolling += qs.rolling, r.energy.twisting += qs.twisting;
+        r.energy.external_work += qs.external_work;
+        r.exit = qs.state;
+        r.normal_at_exit = outward_normal(target, r.exit.position);
+        const auto qe = equilibrium_q<Law>(-qs.normal_force / P.Fu);
+        const double q_end = qe ? *qe : ye[Q];
+        // left out by the reduced model: the oscillation removed at the switch (kinetic and
+        // normal energy above the equilibrium) and the change of the equilibrium's energy
+        r.energy.quasi_static += ke_full - ke_red + (Law::energy(ye[Q]) - Law::energy(q_end)) * E_u + qs.projection_loss;
+        r.energy.final_kinetic = 0.5 * c.mass * r.exit.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * r.exit.spin.squaredNorm();
+        if (qs.kind != QuasiStaticEnd::Kind::detached) {
+            r.energy.stored_in_contact = (Law::energy(q_end) - geo.energy_start) * E_u;
+            if (qs.kind == QuasiStaticEnd::Kind::time_limit) r.outcome = ObliqueOutcome::moving;
+            else classify_rest(r, c);
+            break;
+        }
+        // back to the full model from the loss of equilibrium (springs restart relaxed)
+        ++r.stats.mode_switches;
+        Vec y2 = Vec::Zero();
+        y2[Q] = q_end;
+        y2.segment<3>(V) = qs.state.velocity / vu;
+        y2.segment<3>(W) = qs.state.spin * u.time;
+        y2.segment<3>(X) = (qs.state.position - touch.position) / u.length;
+        y2[T] = r.contact_time / u.time;
+        y = y2;
+        d_stick_phase = 0.0, watch_turn = false;
+    }
+    ObliqueEnergy& e = r.energy;
+    e.residual = e.initial_kinetic + e.external_work - e.first_contact - e.dashpot - e.rupture -
+                 e.stored_in_contact - e.sliding - e.rolling - e.twisting - e.quasi_static - e.final_kinetic;
+    e.reference = std::max({e.initial_kinetic, std::abs(e.external_work),
+                            c.law == NormalModel::jkr ? (geo.energy_rupture - geo.energy_start) * E_u : 0.0});
+    return r;
+}
+
+}  // namespace
+
+ObliqueResult resolve_oblique_impact(const ContactSetup& c, const TargetGeometry& target, const ParticleState& touch,
+                                     const ExternalLoad* load, const ContactSolverSpec& sol) {
+    if (c.law == NormalModel::jkr) return resolve<JkrLaw>(c, target, touch, load, sol);
+    return resolve<HertzLaw>(c, target, touch, load, sol);
+}
+
+ObliqueResult resolve_resting_contact(const ContactSetup& c, const TargetGeometry& target, const ParticleState& at_rest,
+                                      const ExternalLoad* load, const ContactSolverSpec& sol) {
+    ObliqueResult r;
+    r.touch = at_rest;
+    r.stick_certain = true;
+    ++r.stats.mode_switches;
+    const QuasiStaticEnd qs = run_quasi_static(c, target, at_rest, 0.0, load, sol, sol.post_stick_time);
+    r.stats.reduced_steps = qs.steps, r.stats.rhs_evals = qs.rhs_evals, r.stats.slip_events = qs.events;
+    r.stats.reduced_time = qs.time;
+    r.contact_time = qs.time;
+    r.exit = qs.state;
+    r.normal_at_exit = outward_normal(target, r.exit.position);
+    r.slip_distance = qs.slip_distance, r.roll_angle = qs.roll_angle, r.twist_angle = qs.twist_angle;
+    r.energy.initial_kinetic = 0.5 * c.mass * at_rest.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * at_rest.spin.squaredNorm();
+    r.energy.sliding = qs.sliding, r.energy.rolling = qs.rolling, r.energy.twisting = qs.twisting;
+    r.energy.external_work = qs.external_work;
+    r.energy.quasi_static = qs.projection_loss;
+    r.energy.final_kinetic = 0.5 * c.mass * r.exit.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * r.exit.spin.squaredNorm();
+    if (qs.kind == QuasiStaticEnd::Kind::detached) r.outcome = ObliqueOutcome::detached;
+    else if (qs.kind == QuasiStaticEnd::Kind::time_limit) r.outcome = ObliqueOutcome::moving;
+    else classify_rest(r, c);
+    ObliqueEnergy& e = r.energy;
+    e.residual = e.initial_kinetic + e.external_work - e.sliding - e.rolling - e.twisting - e.quasi_static - e.final_kinetic;
+    e.reference = std::max(e.initial_kinetic, std::abs(e.external_work));
+    return r;
+}
+
+}  // namespace fiberstick::impact

@@ -1,0 +1,442 @@
+#include "impact/quasi_static.hpp"
+
+#include "core/errors.hpp"
+#include "numerics/dopri5.hpp"
+
+#include <Eigen/Dense>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace fiberstick::impact {
+
+using Eigen::Vector3d;
+
+std::optional<double> jkr_radius_under_load(double f) {
+    // F/F_C = 4 w^2 - 4 w with w = x^(3/2): the stable (load-controlled) root w >= 1/2
+    if (!(f >= -1.0)) return std::nullopt;
+    const double w = 0.5 * (1.0 + std::sqrt(1.0 + f));
+    return std::cbrt(w * w);
+}
+
+namespace {
+
+constexpr int N = 17;
+using Vec = Eigen::Matrix<double, N, 1>;
+// centre (relative to the target's point), velocity, spin, time, works (sliding, rolling,
+// twisting, external), path lengths (slip, roll, twist); normalised by r_p, m and t_r.
+enum : int { P = 0, V = 3, W = 6, T = 9, WS = 10, WR = 11, WT = 12, WX = 13, LS = 14, LR = 15, LT = 16 };
+
+enum class Res { off, stuck, slipping };
+
+struct Modes {
+    Res slide = Res::off, roll = Res::off, twist = Res::off;
+    Vector3d slide_dir = Vector3d::Zero(), roll_dir = Vector3d::Zero();  // slip directions at the segment start
+    double twist_sign = 1.0;
+};
+
+struct Setup {
+    TargetKind kind = TargetKind::flat;
+    Vector3d dir = Vector3d::UnitZ();
+    bool adhesive = true;
+    double FC = 0.0;            // pull-off force (normalised)
+    double mu = 0.0, twist_factor = 2.0 / 3.0, theta_c = 0.0, R = 0.0;
+    double a0 = 0.0;            // contact radius at zero load (normalised)
+    double hertz_a = 0.0;       // Hertz: a = hertz_a * F^(1/3) (normalised)
+    double I = 0.4;             // moment of inertia (m r_p^2 = 1)
+    const ExternalLoad* load = nullptr;
+    Vector3d origin = Vector3d::Zero();  // the target's point, m
+    double rp = 1.0, tr = 1.0, Fr = 1.0, t0 = 0.0;
+};
+
+struct State {
+    Vector3d n, ndot, vs, Om_r, Fs, Mr, acc, alpha;
+    double Om_t, FN, Flim, Mrc, Mtc, Mt;
+    Load ext;
+};
+
+// (a/a0)^(3/2) of a JKR contact under normal force FN (load control; at the pull-off point
+// when FN < -F_C), or F^(1/3) scaled for Hertz.
+double contact_w(const Setup& s, double FN) {
+    if (s.adhesive) return 0.5 * (1.0 + std::sqrt(std::max(0.0, 1.0 + FN / s.FC)));
+    return std::cbrt(std::max(FN, 0.0));
+}
+double contact_w_slope(const Setup& s, double FN) {
+    if (s.adhesive) return 1.0 + FN / s.FC > 0.0 ? 0.25 / (s.FC * std::sqrt(1.0 + FN / s.FC)) : 0.0;
+    return FN > 0.0 ? std::cbrt(FN) / (3.0 * FN) : 0.0;
+}
+double contact_radius_slope(const Setup& s, double w) {
+    if (s.adhesive) return s.a0 * (2.0 / 3.0) / std::cbrt(w);
+    return s.hertz_a;
+}
+// Contact radius (normalised) from contact_w.
+double contact_radius(const Setup& s, double w) {
+    if (s.adhesive) return s.a0 * std::cbrt(w * w);
+    return s.hertz_a * w;
+}
+
+struct Model {
+    const Setup* S;
+    Modes m;
+
+    // Solves the constrained rigid-body dynamics for the accelerations and reactions.
+    void evaluate(const Vec& y, State& e) const {
+        const Setup& s = *S;
+        const Vector3d x = y.segment<3>(P), v = y.segment<3>(V), Om = y.segment<3>(W);
+        if (s.kind == TargetKind::flat) {
+            e.n = s.dir, e.ndot.setZero();
+        } else {
+            Vector3d c = x, vt = v;
+            if (s.kind == TargetKind::fiber) c -= c.dot(s.dir) * s.dir, vt -= vt.dot(s.dir) * s.dir;
+            const double rho = c.norm();
+            e.n = c / rho;
+            e.ndot = (vt - vt.dot(e.n) * e.n) / rho;
+        }
+        const Vector3d& n = e.n;
+        e.vs = v - v.dot(n) * n - Om.cross(n);  // r_p = 1
+        e.Om_t = Om.dot(n);
+        e.Om_r = Om - e.Om_t * n;
+        if (s.load) {
+            const Load l = s.load->at(s.t0 + y[T] * s.tr, s.origin + s.rp * x, v * (s.rp / s.tr), Om / s.tr);
+            e.ext.force = l.force / s.Fr, e.ext.torque = l.torque / (s.Fr * s.rp);
+        } else {
+            e.ext = Load{};
+        }
+        // tangent basis
+        const Vector3d t1 = (std::abs(n.x()) < 0.9 ? Vector3d::UnitX() : Vector3d::UnitY()).cross(n).normalized();
+        const Vector3d t2 = n.cross(t1);
+        const Vector3d tb[2] = {t1, t2};
+        // Slip directions: along the relative motion, continued smoothly through its stop
+        // (sign against the segment's initial direction) so that a step may cross the stop and
+        // the stop is located as an event rather than crept up to.
+        auto along = [](const Vector3d& rel, const Vector3d& d) {
+            if (rel.squaredNorm() == 0.0) return d;
+            return Vector3d((rel.dot(d) >= 0.0 ? 1.0 : -1.0) * rel.normalized());
+        };
+        const Vector3d wdir = along(e.vs, m.slide_dir);
+        const Vector3d rdir = along(e.Om_r, m.roll_dir);
+        const double tsign = m.twist_sign;
+
+        // Unknown reactions r = (F_N, sliding (2), rolling (2), twisting); with m = r_p = 1:
+        //   a = F_e + F_N n + F_s,   I alpha = T_e - n x F_s + M_r + M_t n,
+        // each linear in r. The constraint rows (the centre stays on its surface; a stuck
+        // resistance keeps its relative velocity zero) give a 6x6 system; absent rows are identity.
+        using Mat6 = Eigen::Matrix<double, 6, 6>;
+        using Vec6 = Eigen::Matrix<double, 6, 1>;
+        Vector3d fc[6], tc[6];  // force and torque per unit reaction
+        for (int j = 0; j < 6; ++j) fc[j].setZero(), tc[j].setZero();
+        const bool stuck_s = m.slide == Res::stuck, stuck_r = m.roll == Res::stuck, stuck_t = m.twist == Res::stuck;
+        double FN = -e.ext.force.dot(n);  // first guess for the lagged limits
+        Vec6 z = Vec6::Zero();
+        for (int iter = 0; iter < 6; ++iter) {
+            // Newton on the F_N-dependence of the slipping limits: linearised about the guess
+            const double w = contact_w(s, FN);
+            const double a = contact_radius(s, w);
+            const double dw = contact_w_slope(s, FN);
+            const double da = contact_radius_slope(s, w) * dw;
+            // Dominik & Tielens rolling limit 4 F_C (a/a0)^(3/2) theta_c R
+            e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
+            const double dMrc = s.adhesive ? 4.0 * s.FC * dw * s.theta_c * s.R : 0.0;
+            Vector3d f0 = e.ext.force, t0 = e.ext.torque;
+            fc[0] = n, tc[0].setZero();
+            if (stuck_s) {
+                for (int i = 0; i < 2; ++i) fc[1 + i] = tb[i], tc[1 + i] = -n.cross(tb[i]);
+            } else if (m.slide == Res::slipping) {
+                // Coulomb at the limit, Marshall (2009) eq. 43: F_s = -mu (F_N + 2 F_C) w
+                fc[0] -= s.mu * wdir, tc[0] += s.mu * n.cross(wdir);
+                f0 -= 2.0 * s.mu * s.FC * wdir, t0 += 2.0 * s.mu * s.FC * n.cross(wdir);
+            }
+            if (stuck_r) {
+                for (int i = 0; i < 2; ++i) tc[3 + i] = tb[i];
+            } else if (m.roll == Res::slipping) {
+                t0 -= (e.Mrc - dMrc * FN) * rdir;
+                tc[0] -= dMrc * rdir;
+            }
+            if (stuck_t) {
+                tc[5] = n;
+            } else if (m.twist == Res::slipping) {
+                // M_tc = c_t mu a(F_N) (F_N + 2 F_C), linearised about the guess
+                const double k = tsign * s.twist_factor * s.mu;
+                const double lim = a * (FN + 2.0 * s.FC), dlim = a + da * (FN + 2.0 * s.FC);
+                tc[0] -= k * dlim * n, t0 -= k * (lim - dlim * FN) * n;
+            }
+            // rows: constraint(a, alpha) = target
+            Mat6 M = Mat6::Zero();
+            Vec6 rhs = Vec6::Zero();
+            auto row = [&](int k, const Vector3d& ca, const Vector3d& cal, double target) {
+                for (int j = 0; j < 6; ++j) M(k, j) = ca.dot(fc[j]) + cal.dot(tc[j]) / s.I;
+                rhs[k] = target - ca.dot(f0) - cal.dot(t0) / s.I;
+            };
+            row(0, n, Vector3d::Zero(), -v.dot(e.ndot));
+            for (int i = 0; i < 2; ++i) {
+                if (stuck_s) row(1 + i, tb[i], -n.cross(tb[i]), tb[i].dot(Om.cross(e.ndot)));
+                else M(1 + i, 1 + i) = 1.0;
+                if (stuck_r) row(3 + i, Vector3d::Zero(), tb[i], e.Om_t * tb[i].dot(e.ndot));
+                else M(3 + i, 3 + i) = 1.0;
+            }
+            if (stuck_t) row(5, Vector3d::Zero(), n, -Om.dot(e.ndot));
+            else M(5, 5) = 1.0;
+            z = M.partialPivLu().solve(rhs);
+            const double change = std::abs(z[0] - FN);
+            FN = z[0];
+            e.acc = f0, e.alpha = t0;
+            for (int j = 0; j < 6; ++j) e.acc += z[j] * fc[j], e.alpha += z[j] * tc[j];
+            e.alpha /= s.I;
+            // only the rolling and twisting slip limits depend on F_N nonlinearly
+            const bool nonlinear = m.roll == Res::slipping || m.twist == Res::slipping;
+            if (!nonlinear || change <= 1e-13 * (std::abs(FN) + s.FC + 1e-300)) break;
+        }
+        e.FN = FN;
+        const double w = contact_w(s, FN);
+        const double a = contact_radius(s, w);
+        e.Flim = s.mu * std::abs(FN + 2.0 * s.FC);
+        e.Mtc = s.twist_factor * a * e.Flim;
+        e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
+        e.Fs.setZero(), e.Mr.setZero(), e.Mt = 0.0;
+        if (stuck_s) e.Fs = z[1] * t1 + z[2] * t2;
+        else if (m.slide == Res::slipping) e.Fs = -e.Flim * wdir;
+        if (stuck_r) e.Mr = z[3] * t1 + z[4] * t2;
+        else if (m.roll == Res::slipping) e.Mr = -e.Mrc * rdir;
+        if (stuck_t) e.Mt = z[5];
+        else if (m.twist == Res::slipping) e.Mt = -tsign * e.Mtc;
+    }
+
+    void operator()(const Vec& y, Vec& f) const {
+        State e;
+        evaluate(y, e);
+        const Vector3d v = y.segment<3>(V), Om = y.segment<3>(W);
+        f.segment<3>(P) = v;
+        f.segment<3>(V) = e.acc;
+        f.segment<3>(W) = e.alpha;
+        f[T] = 1.0;
+        f[WS] = -e.Fs.dot(e.vs);
+        f[WR] = -e.Mr.dot(e.Om_r);
+        f[WT] = -e.Mt * e.Om_t;
+        f[WX] = e.ext.force.dot(v) + e.ext.torque.dot(Om);
+        f[LS] = e.vs.norm();
+        f[LR] = e.Om_r.norm();
+        f[LT] = std::abs(e.Om_t);
+    }
+};
+
+double kinetic(const Vec& y, const Setup& s) {
+    return 0.5 * y.segment<3>(V).squaredNorm() + 0.5 * s.I * y.segment<3>(W).squaredNorm();
+}
+
+// Mode choice at a (re)start: a resistance whose relative motion has stopped is stuck unless
+// its reaction would exceed its limit (then it slips against the reaction); moving ones slip.
+// Stuck relative velocities are set exactly to zero (a tiny impulse, booked as projection loss).
+void choose_modes(Model& model, Vec& y, const ContactSetup& c, double v_eps, double& projection_loss) {
+    const Setup& s = *model.S;
+    State e;
+    Modes& m = model.m;
+    model.evaluate(y, e);
+    const bool has_slide = c.sliding.has_value(), has_roll = c.rolling && s.adhesive, has_twist = c.twisting.has_value();
+    m.slide = !has_slide ? Res::off : e.vs.norm() <= v_eps ? Res::stuck : Res::slipping;
+    m.roll = !has_roll ? Res::off : e.Om_r.norm() <= v_eps ? Res::stuck : Res::slipping;
+    m.twist = !has_twist ? Res::off : std::abs(e.Om_t) <= v_eps ? Res::stuck : Res::slipping;
+    if (m.slide == Res::slipping) m.slide_dir = e.vs.normalized();
+    if (m.roll == Res::slipping) m.roll_dir = e.Om_r.normalized();
+    if (m.twist == Res::slipping) m.twist_sign = e.Om_t > 0 ? 1.0 : -1.0;
+    for (int iter = 0; iter < 8; ++iter) {
+        model.evaluate(y, e);
+        double worst = 1.0 + 1e-12;
+        int which = -1;
+        auto check = [&](Res r, double value, double limit, int id) {
+            if (r != Res::stuck) return;
+            const double ratio = value / std::max(limit, 1e-300);
+            if (ratio > worst) worst = ratio, which = id;
+        };
+        check(m.slide, e.Fs.norm(), e.Flim, 0);
+        check(m.roll, e.Mr.norm(), e.Mrc, 1);
+        check(m.twist, std::abs(e.Mt), e.Mtc, 2);
+        if (which < 0) break;
+        if (which == 0) m.slide = Res::slipping, m.slide_dir = -e.Fs.normalized();
+        if (which == 1) m.roll = Res::slipping, m.roll_dir = -e.Mr.normalized();
+        if (which == 2) m.twist = Res::slipping, m.twist_sign = e.Mt > 0 ? -1.0 : 1.0;
+    }
+    // project onto the stuck constraints
+    const double ke0 = kinetic(y, s);
+    model.evaluate(y, e);
+    const Vector3d n = e.n;
+    Vector3d v = y.segment<3>(V), Om = y.segment<3>(W);
+    v -= v.dot(n) * n;
+    if (m.twist == Res::stuck) Om -= Om.dot(n) * n;
+    if (m.roll == Res::stuck) Om = Om.dot(n) * n;
+    if (m.slide == Res::stuck) {
+        const Vector3d vs = v - Om.cross(n);
+        if (m.roll == Res::stuck) {
+            v -= vs;  // no rolling and no slip: no tangential motion
+        } else {
+            const Vector3d J = -vs / (1.0 + 1.0 / s.I);  // impulse at the contact point
+            v += J, Om += -n.cross(J) / s.I;
+        }
+    }
+    y.segment<3>(V) = v, y.segment<3>(W) = Om;
+    projection_loss += ke0 - kinetic(y, s);
+}
+
+}  // namespace
+
+QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& target, const ParticleState& start,
+                                double t0, const ExternalLoad* load, const ContactSolverSpec& sol, double max_time) {
+    Setup s;
+    s.kind = target.kind;
+    s.dir = target.direction.normalized();
+    s.adhesive = c.law == NormalModel::jkr;
+    s.rp = c.particle_radius;
+    const double m = c.mass;
+    double Fr = c.pull_off_force;
+    if (!s.adhesive) {
+        Load l0 = load ? load->at(t0, start.position, start.velocity, start.spin) : Load{};
+        Fr = std::max(l0.force.norm() + l0.torque.norm() / s.rp, 1e-300);
+    }
+    s.Fr = Fr;
+    s.tr = std::sqrt(m * s.rp / Fr);
+    s.t0 = t0;
+    s.FC = c.pull_off_force / Fr;
+    s.mu = c.sliding ? c.sliding->friction : 0.0;
+    if (c.twisting && c.twisting->limit == TwistingLimit::hertz_pressure) s.twist_factor = 3.0 * std::numbers::pi / 16.0;
+    if (c.rolling) s.theta_c = c.rolling->critical_angle;
+    s.R = c.radius / s.rp;
+    s.a0 = c.contact_radius_zero_load / s.rp;
+    // Hertz: a^3 = 3 F R / (4 E*)
+    s.hertz_a = std::cbrt(3.0 * Fr * c.radius / (4.0 * c.youngs_modulus)) / s.rp;
+    s.I = c.moment_of_inertia / (m * s.rp * s.rp);
+    s.load = load;
+    s.origin = target.point;
+
+    const double vu = s.rp / s.tr;
+    Vec y = Vec::Zero();
+    y.segment<3>(P) = (start.position - target.point) / s.rp;
+    y.segment<3>(V) = start.velocity / vu;
+    y.segment<3>(W) = start.spin * s.tr;
+    const double t_end = max_time / s.tr;
+    const double v_eps = 1e-7;  // relative motion below this (in r_p / t_r) counts as stopped
+
+    QuasiStaticEnd out;
+    Model model{&s, {}};
+    choose_modes(model, y, c, v_eps, out.projection_loss);
+    // an approximation at the nanometre scale: integrated at the post-stick tolerance
+    const double rtol = std::max(sol.rtol, sol.post_stick_rtol);
+    numerics::Dopri5Settings set{rtol, std::max(sol.atol, 1e-2 * rtol), sol.max_steps, 1e-3};
+    numerics::Dopri5<N, Model> ode(model, set);
+    ode.init(0.0, y);
+
+    auto at_rest = [&](const Vec& yy, const Model& mdl) {
+        State e;
+        mdl.evaluate(yy, e);
+        const double v = yy.segment<3>(V).norm(), w = e.Om_r.norm();
+        const double wt = c.twisting ? std::abs(e.Om_t) : 0.0;
+        return v <= v_eps && w <= v_eps && wt <= v_eps && e.acc.norm() <= 1e-9 * (1.0 + s.FC) &&
+               (e.alpha - e.alpha.dot(e.n) * e.n).norm() <= 1e-9 * (1.0 + s.FC);
+    };
+    auto finish = [&](QuasiStaticEnd::Kind kind, const Vec& yy, const State& e) {
+        out.kind = kind;
+        out.state.position = target.point + s.rp * yy.segment<3>(P);
+        out.state.velocity = yy.segment<3>(V) * vu;
+        out.state.spin = yy.segment<3>(W) / s.tr;
+        out.time = yy[T] * s.tr;
+        out.normal_force = e.FN * Fr;
+        const double Eu = m * vu * vu;
+        out.sliding = yy[WS] * Eu, out.rolling = yy[WR] * Eu, out.twisting = yy[WT] * Eu;
+        out.external_work = yy[WX] * Eu;
+        out.projection_loss *= Eu;
+        out.slip_distance = yy[LS] * s.rp, out.roll_angle = yy[LR], out.twist_angle = yy[LT];
+        const numerics::Dopri5Stats& st = ode.stats();
+        out.steps = st.steps, out.rhs_evals = st.rhs_evals;
+        return out;
+    };
+    State e0, e1;
+    ode.rhs().evaluate(ode.y(), e0);
+    auto normal_margin = [&](const State& e) { return s.adhesive ? e.FN + s.FC : e.FN; };
+    if (normal_margin(e0) < 0.0) return finish(QuasiStaticEnd::Kind::detached, ode.y(), e0);
+    if (at_rest(ode.y(), ode.rhs())) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);
+    for (;;) {
+        const numerics::StepStatus st = ode.step();
+        if (st != numerics::StepStatus::ok)
+            throw NumericalError(fmt::format(
+                "quasi-static post-stick integrator (dopri5) failed: {} at t = {:.6g} s; centre ({:.6g}, {:.6g}, "
+                "{:.6g}) m, velocity ({:.6g}, {:.6g}, {:.6g}) m/s",
+                st == numerics::StepStatus::too_many_steps ? "too many steps (solver.contact.max_steps)"
+                                                           : "step failure",
+                ode.y()[T] * s.tr, target.point.x() + s.rp * ode.y()[P], target.point.y() + s.rp * ode.y()[P + 1],
+                target.point.z() + s.rp * ode.y()[P + 2], ode.y()[V] * vu, ode.y()[V + 1] * vu, ode.y()[V + 2] * vu));
+        Model& mdl = ode.rhs();
+        mdl.evaluate(ode.y(), e1);
+        // events of this step; the earliest wins
+        enum class Ev { none, limit, stop, detach, time } ev = Ev::none;
+        double s_ev = ode.s();
+        Vec y_ev = ode.y();
+        auto consider = [&](Ev kind, const auto& loc) {
+            if (ev == Ev::none || loc.s < s_ev) ev = kind, s_ev = loc.s, y_ev = loc.y;
+        };
+        auto located = [&](auto g) {
+            return ode.locate_fn([&, g](const Vec& yy, const Vec&) {
+                State ee;
+                mdl.evaluate(yy, ee);
+                return g(ee);
+            });
+        };
+        const Modes& m = mdl.m;
+        auto g_norm = normal_margin;
+        if (g_norm(e0) >= 0 && g_norm(e1) < 0) consider(Ev::detach, located(g_norm));
+        if (m.slide == Res::stuck) {
+            auto g = [](const State& ee) { return ee.Flim - ee.Fs.norm(); };
+            if (g(e0) >= 0 && g(e1) < 0) consider(Ev::limit, located(g));
+        } else if (m.slide == Res::slipping) {
+            const Vector3d d = m.slide_dir;
+            auto g = [d](const State& ee) { return ee.vs.dot(d); };
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::stop, located(g));
+        }
+        if (m.roll == Res::stuck) {
+            auto g = [](const State& ee) { return ee.Mrc - ee.Mr.norm(); };
+            if (g(e0) >= 0 && g(e1) < 0) consider(Ev::limit, located(g));
+        } else if (m.roll == Res::slipping) {
+            const Vector3d d = m.roll_dir;
+            auto g = [d](const State& ee) { return ee.Om_r.dot(d); };
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::stop, located(g));
+        }
+        if (m.twist == Res::stuck) {
+            auto g = [](const State& ee) { return ee.Mtc - std::abs(ee.Mt); };
+            if (g(e0) >= 0 && g(e1) < 0) consider(Ev::limit, located(g));
+        } else if (m.twist == Res::slipping) {
+            const double sg = m.twist_sign;
+            auto g = [sg](const State& ee) { return sg * ee.Om_t; };
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::stop, located(g));
+        }
+        if (ode.y()[T] >= t_end) consider(Ev::time, ode.locate(T, t_end));
+        if (ev == Ev::none) {
+            e0 = e1;
+            continue;
+        }
+        State e;
+        mdl.evaluate(y_ev, e);
+        if (ev == Ev::detach) return finish(QuasiStaticEnd::Kind::detached, y_ev, e);
+        if (ev == Ev::time) return finish(QuasiStaticEnd::Kind::time_limit, y_ev, e);
+        ++out.events;
+        if (out.events > 100000)
+            throw NumericalError("quasi-static post-stick model: more than 100000 stick-slip events (chattering)");
+        Vec y2 = y_ev;
+        // a stuck limit reached: let choose_modes see the excess by nudging past the limit is
+        // not needed; slipping resistances whose motion stopped are re-examined
+        if (ev == Ev::limit) {
+            // slip against the reaction that reached its limit
+            if (m.slide == Res::stuck && e.Fs.norm() >= e.Flim * (1 - 1e-9))
+                mdl.m.slide = Res::slipping, mdl.m.slide_dir = -e.Fs.normalized();
+            else if (m.roll == Res::stuck && e.Mr.norm() >= e.Mrc * (1 - 1e-9))
+                mdl.m.roll = Res::slipping, mdl.m.roll_dir = -e.Mr.normalized();
+            else if (m.twist == Res::stuck)
+                mdl.m.twist = Res::slipping, mdl.m.twist_sign = e.Mt > 0 ? -1.0 : 1.0;
+        } else {
+            choose_modes(mdl, y2, c, v_eps, out.projection_loss);
+        }
+        ode.restart(s_ev, y2, ode.next_step());
+        mdl.evaluate(ode.y(), e0);
+        if (at_rest(ode.y(), mdl)) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);
+    }
+}
+
+}  // namespace fiberstick::impact
