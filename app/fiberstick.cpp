@@ -9,6 +9,7 @@
 #include "bench.hpp"
 #include "oblique_report.hpp"
 #include "flight_commands.hpp"
+#include "run_commands.hpp"
 #include "report.hpp"
 
 #include <CLI/CLI.hpp>
@@ -362,6 +363,38 @@ int main(int argc, char** argv) {
     bench_flight_cmd->add_flag("--json", bench_opt.json, "print the table as JSON");
     bench_flight_cmd->add_option("--csv", bench_opt.csv, "also write the table to this CSV file");
 
+    // fiberstick run / sweep (app/run_commands.cpp)
+    app::RunOptions run_opt;
+    CLI::App* run_cmd = app.add_subcommand(
+        "run", "the deposition run: particles fly past the fiber, bounce or stick, and build the deposit (outputs in --out)");
+    run_cmd->add_option("scene", run_opt.scene, "scene file (TOML, SI units); default: the built-in scenes/default.toml");
+    run_cmd->add_option("--out", run_opt.out, "output folder, created with its parents")->capture_default_str();
+    run_cmd->add_option("--set", run_opt.overrides, "override a scene key, e.g. --set flow.velocity=2 (repeatable)")
+        ->type_name("KEY=VALUE")
+        ->expected(1)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+    run_cmd->add_option("--threads", run_opt.threads, "threads (0: all cores; results do not depend on it)")->capture_default_str();
+    run_cmd->add_flag("--quiet", run_opt.quiet, "no progress on stderr");
+    app::SweepOptions sweep_opt;
+    CLI::App* sweep_cmd = app.add_subcommand(
+        "sweep", "deposition runs over a grid of numeric scene keys, one row each in DIR/sweep.csv");
+    sweep_cmd->add_option("scene", sweep_opt.scene, "scene file (TOML, SI units)")->required();
+    sweep_cmd->add_option("--vary", sweep_opt.vary, "a varied key: N values from START to STOP, linear or log spaced "
+                                                    "(repeatable: the Cartesian product, the first --vary slowest)")
+        ->type_name("KEY=START:STOP:N[:log]")
+        ->expected(1)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
+        ->required();
+    sweep_cmd->add_option("--out", sweep_opt.out, "output folder, created with its parents")->capture_default_str();
+    sweep_cmd->add_option("--set", sweep_opt.overrides, "override a scene key for every point (repeatable)")
+        ->type_name("KEY=VALUE")
+        ->expected(1)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+    sweep_cmd->add_option("--threads", sweep_opt.threads, "points run in parallel, one thread each (0: all cores; "
+                                                          "results do not depend on it)")
+        ->capture_default_str();
+    sweep_cmd->add_flag("--quiet", sweep_opt.quiet, "no progress on stderr");
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -378,6 +411,8 @@ int main(int argc, char** argv) {
         if (*bench_flight_cmd) return app::bench_flight(bench_opt);
         if (*eff_cmd) return app::efficiency(eff_args.file, eff_args.overrides, eff_opt);
         if (*traj_cmd) return app::trajectory(traj_args.file, traj_args.overrides, y0, traj_csv);
+        if (*run_cmd) return app::run(run_opt);
+        if (*sweep_cmd) return app::sweep(sweep_opt);
     } catch (const InputError& e) {
         std::cerr << "fiberstick: error: " << e.what() << '\n';
         return 2;

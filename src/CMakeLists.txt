@@ -29,11 +29,12 @@ target_link_libraries(fiberstick_impact PUBLIC fiberstick_core fiberstick_numeri
 add_library(fiberstick_flight flight/flow_field.cpp
   flight/trajectory.cpp
   flight/efficiency.cpp
-  flight/impact_coupling.cpp)
+  flight/impact_coupling.cpp
+  flight/flow_load.cpp)
 target_include_directories(fiberstick_flight PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fiberstick_flight PUBLIC fiberstick_core fiberstick_numerics fiberstick_impact Eigen3::Eigen PRIVATE fmt::fmt)
 
 # deposit: the deposited particles, their spatial index, statistics and outputs
-add_library(fiberstick_deposit deposit/deposit.cpp deposit/statistics.cpp deposit/output.cpp)
+add_library(fiberstick_deposit deposit/deposit.cpp deposit/statistics.cpp deposit/output.cpp deposit/run.cpp)
 target_include_directories(fiberstick_deposit PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fiberstick_deposit PUBLIC fiberstick_flight Eigen3::Eigen PRIVATE fmt::fmt fiberstick_warnings)

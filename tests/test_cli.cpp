@@ -32,7 +32,7 @@ std::string data(const std::string& name) { return std::string(FIBERSTICK_TEST_D
 }  // namespace
 
 TEST(Cli, ImpactJsonHasTheDocumentedKeys) {
-    const CliRun r = run("impact " + scene("default.toml") + " --json");
+    const CliRun r = run("impact " + scene("polystyrene_on_glass.toml") + " --json");
     ASSERT_EQ(r.code, 0) << r.out;
     const auto j = nlohmann::json::parse(r.out);
     for (const char* k : {"outcome", "restitution", "contact_time", "max_overlap", "scales", "energy", "solver", "models"})
@@ -47,16 +47,16 @@ TEST(Cli, ImpactJsonHasTheDocumentedKeys) {
 }
 
 TEST(Cli, OverridesApply) {
-    const CliRun slow = run("impact " + scene("default.toml") + " --json --set impact.velocity=1e-4");
+    const CliRun slow = run("impact " + scene("polystyrene_on_glass.toml") + " --json --set impact.velocity=1e-4");
     ASSERT_EQ(slow.code, 0) << slow.out;
     EXPECT_EQ(nlohmann::json::parse(slow.out)["outcome"], "stick");
-    const CliRun hertz = run("impact " + scene("default.toml") + " --json --set contact.normal=hertz --set impact.velocity=2");
+    const CliRun hertz = run("impact " + scene("polystyrene_on_glass.toml") + " --json --set contact.normal=hertz --set impact.velocity=2");
     ASSERT_EQ(hertz.code, 0) << hertz.out;
     EXPECT_NEAR(nlohmann::json::parse(hertz.out)["restitution"].get<double>(), 0.9, 1e-4);  // default scene: e = 0.9 dashpot
 }
 
 TEST(Cli, ReadableOutputNamesModelsAndReferences) {
-    const CliRun r = run("impact " + scene("default.toml"));
+    const CliRun r = run("impact " + scene("polystyrene_on_glass.toml"));
     ASSERT_EQ(r.code, 0) << r.out;
     EXPECT_NE(r.out.find("models and references"), std::string::npos);
     EXPECT_NE(r.out.find("Johnson, Kendall & Roberts"), std::string::npos);
@@ -64,19 +64,19 @@ TEST(Cli, ReadableOutputNamesModelsAndReferences) {
 }
 
 TEST(Cli, VcritJson) {
-    const CliRun r = run("vcrit " + scene("default.toml") + " --json");
+    const CliRun r = run("vcrit " + scene("polystyrene_on_glass.toml") + " --json");
     ASSERT_EQ(r.code, 0) << r.out;
     const auto j = nlohmann::json::parse(r.out);
     const double vc = j["critical_velocity"].get<double>();
     EXPECT_GT(vc, 0.0);
     // just below sticks, just above rebounds
-    EXPECT_EQ(nlohmann::json::parse(run("impact " + scene("default.toml") + " --json --set impact.velocity=" + std::to_string(vc * 0.999)).out)["outcome"], "stick");
-    EXPECT_EQ(nlohmann::json::parse(run("impact " + scene("default.toml") + " --json --set impact.velocity=" + std::to_string(vc * 1.001)).out)["outcome"], "rebound");
+    EXPECT_EQ(nlohmann::json::parse(run("impact " + scene("polystyrene_on_glass.toml") + " --json --set impact.velocity=" + std::to_string(vc * 0.999)).out)["outcome"], "stick");
+    EXPECT_EQ(nlohmann::json::parse(run("impact " + scene("polystyrene_on_glass.toml") + " --json --set impact.velocity=" + std::to_string(vc * 1.001)).out)["outcome"], "rebound");
 }
 
 TEST(Cli, RestitutionCsv) {
     const std::string csv = ::testing::TempDir() + "fiberstick_restitution.csv";
-    const CliRun r = run("restitution " + scene("default.toml") + " --vmin 0.01 --vmax 100 --points 9 --csv " + csv);
+    const CliRun r = run("restitution " + scene("polystyrene_on_glass.toml") + " --vmin 0.01 --vmax 100 --points 9 --csv " + csv);
     ASSERT_EQ(r.code, 0) << r.out;
     std::ifstream in(csv);
     std::string header, line;
@@ -88,7 +88,7 @@ TEST(Cli, RestitutionCsv) {
 }
 
 TEST(Cli, EveryExampleSceneRuns) {
-    for (const char* s : {"default.toml", "silica_on_polymer_fiber.toml", "hertz_check.toml"}) {  // impact scenes
+    for (const char* s : {"polystyrene_on_glass.toml", "silica_on_polymer_fiber.toml", "hertz_check.toml"}) {  // impact scenes
         const CliRun r = run("impact " + scene(s) + " --json");
         EXPECT_EQ(r.code, 0) << s << "\n" << r.out;
     }
@@ -101,12 +101,12 @@ TEST(Cli, BadInputExitsTwoWithAMessage) {
         {"impact " + data("bad_poisson_range.toml"), "particle.poisson_ratio"},
         {"impact " + data("bad_damping_both.toml"), "exactly one"},
         {"impact " + data("bad_syntax.toml"), "bad_syntax.toml"},
-        {"impact " + scene("default.toml") + " --set particle.diameter=-1", "particle.diameter"},
-        {"impact " + scene("default.toml") + " --set contact.damping.restitution=1.5", "(0, 1]"},
-        {"impact " + scene("default.toml") + " --set particle.surface_energy=-0.1", "particle.surface_energy"},
-        {"impact " + scene("default.toml") + " --set impact.velcity=1", "did you mean"},
+        {"impact " + scene("polystyrene_on_glass.toml") + " --set particle.diameter=-1", "particle.diameter"},
+        {"impact " + scene("polystyrene_on_glass.toml") + " --set contact.damping.restitution=1.5", "(0, 1]"},
+        {"impact " + scene("polystyrene_on_glass.toml") + " --set particle.surface_energy=-0.1", "particle.surface_energy"},
+        {"impact " + scene("polystyrene_on_glass.toml") + " --set impact.velcity=1", "did you mean"},
         {"impact /nonexistent/scene.toml", "/nonexistent/scene.toml"},
-        {"restitution " + scene("default.toml") + " --vmin 0 --vmax 1 --points 3", "--vmin"},
+        {"restitution " + scene("polystyrene_on_glass.toml") + " --vmin 0 --vmax 1 --points 3", "--vmin"},
         {"vcrit " + scene("hertz_check.toml"), "no critical sticking velocity"},
         {"impact", "scene"},
         {"frobnicate", ""},
@@ -120,7 +120,7 @@ TEST(Cli, BadInputExitsTwoWithAMessage) {
 }
 
 TEST(Cli, NumericalFailureExitsThreeWithDiagnosis) {
-    const CliRun r = run("impact " + scene("default.toml") + " --set solver.contact.max_steps=10");
+    const CliRun r = run("impact " + scene("polystyrene_on_glass.toml") + " --set solver.contact.max_steps=10");
     EXPECT_EQ(r.code, 3) << r.out;
     EXPECT_NE(r.out.find("max_steps"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("state"), std::string::npos) << r.out;
@@ -164,7 +164,7 @@ TEST(Cli, TrajectoryCsv) {
 }
 
 TEST(Cli, FlightInputErrorsExitTwo) {
-    EXPECT_EQ(run("efficiency " + scene("default.toml")).code, 2);  // no [fiber]/[flow]
+    EXPECT_EQ(run("efficiency " + scene("polystyrene_on_glass.toml")).code, 2);  // no [fiber]/[flow]
     const CliRun lamb = run("efficiency " + scene("kuwabara_fiber.toml") + " --set flow.model=lamb --set flow.velocity=5");
     EXPECT_EQ(lamb.code, 2) << lamb.out;
     EXPECT_NE(lamb.out.find("lamb"), std::string::npos) << lamb.out;

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Plot e(v) from `fiberstick restitution --csv` files, with the undamped closed form.
 
-    build/release/app/fiberstick restitution scenes/default.toml --vmin 0.05 --vmax 100 --points 200 --csv /tmp/e.csv
+    build/release/app/fiberstick restitution scenes/polystyrene_on_glass.toml --vmin 0.05 --vmax 100 --points 200 --csv /tmp/e.csv
     python3 validation/plot_restitution.py /tmp/e.csv --vc 0.2630650116 --out validation/out/restitution.png
 
 --vc (m/s, optional) draws the undamped JKR closed form e = sqrt(1 - (v_c/v)^2) for comparison

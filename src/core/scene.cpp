@@ -46,7 +46,7 @@ using namespace std::string_view_literals;
 constexpr std::string_view kTables[] = {
     "particle", "target", "contact", "contact.damping", "contact.sliding", "contact.twisting",
     "contact.rolling", "impact", "impact.external", "solver", "solver.contact",
-    "fiber",    "flow",   "injection", "solver.flight",
+    "fiber",    "flow",   "injection", "solver.flight", "deposit",
 };
 
 constexpr std::string_view kKeys[] = {
@@ -99,6 +99,8 @@ constexpr std::string_view kKeys[] = {
     "flow.gravity",
     "flow.file",
     "flow.stokes_length",
+    "deposit.capture",
+    "deposit.max_contacts",
     "injection.count",
     "injection.seed",
     "injection.window",
@@ -131,6 +133,7 @@ constexpr Choice<FirstContactLoss::Kind> kLossKinds[] = {
     {"off", FirstContactLoss::Kind::off}, {"snap_on", FirstContactLoss::Kind::snap_on}};
 constexpr Choice<TwistingLimit> kTwistingLimits[] = {
     {"two_thirds_radius", TwistingLimit::two_thirds_radius}, {"hertz_pressure", TwistingLimit::hertz_pressure}};
+constexpr Choice<CaptureRule> kCaptureRules[] = {{"contact", CaptureRule::contact}, {"touch", CaptureRule::touch}};
 constexpr Choice<FlowModel> kFlowModels[] = {
     {"uniform", FlowModel::uniform}, {"potential", FlowModel::potential},
     {"kuwabara", FlowModel::kuwabara}, {"happel", FlowModel::happel},
@@ -735,6 +738,8 @@ Scene build_scene(const SceneReader& r, std::string source,
     inj.seed = static_cast<std::uint64_t>(
         r.integer("injection.seed", kNonNegative).value_or(static_cast<std::int64_t>(inj.seed)));
     inj.window = read_window(r, inj.window);
+    s.deposit.capture = r.choice("deposit.capture", kCaptureRules, s.deposit.capture);
+    s.deposit.max_contacts = r.integer("deposit.max_contacts", kCount).value_or(s.deposit.max_contacts);
 
     s.contact.normal = r.choice("contact.normal", kNormalModels, s.contact.normal);
     s.contact.rupture = r.choice("contact.rupture", kRuptureRules, s.contact.rupture);
@@ -841,6 +846,7 @@ const char* to_string(FiberRadiusRule v) { return name_of<FiberRadiusRule>(kFibe
 const char* to_string(ContactMethod v) { return name_of<ContactMethod>(kContactMethods, v); }
 const char* to_string(ImpactMode v) { return name_of<ImpactMode>(kImpactModes, v); }
 const char* to_string(TwistingLimit v) { return name_of<TwistingLimit>(kTwistingLimits, v); }
+const char* to_string(CaptureRule v) { return name_of<CaptureRule>(kCaptureRules, v); }
 const char* to_string(FlowModel v) { return name_of<FlowModel>(kFlowModels, v); }
 const char* to_string(DragLaw v) { return name_of<DragLaw>(kDragLaws, v); }
 const char* to_string(StokesLength v) { return name_of<StokesLength>(kStokesLengths, v); }

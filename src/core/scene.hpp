@@ -114,6 +114,13 @@ struct FlowSpec {
     StokesLength stokes_length = StokesLength::diameter;  // which length the printed St uses
 };
 
+// The deposition run (fiberstick run): what a contact does and when a particle is given up.
+enum class CaptureRule { contact, touch };  // the contact model decides | every touch captures (rigid stick)
+struct DepositSpec {
+    CaptureRule capture = CaptureRule::contact;
+    std::int64_t max_contacts = 100;  // contacts per particle before it is counted as lost
+};
+
 struct InjectionSpec {
     std::int64_t count = 1000;
     std::uint64_t seed = 1;
@@ -161,6 +168,7 @@ struct Scene {
     std::optional<FiberSpec> fiber;
     std::optional<FlowSpec> flow;  // present when the file has a [flow] table
     InjectionSpec injection;
+    DepositSpec deposit;
 };
 
 // Parses and validates a scene. `overrides` are "key=value" strings (dotted keys, TOML values),
@@ -180,6 +188,7 @@ const char* to_string(FlowModel);
 const char* to_string(DragLaw);
 const char* to_string(StokesLength);
 const char* to_string(ImpactMode);
-const char* to_string(TwistingLimit);  // "integrate", "map", "auto"
+const char* to_string(TwistingLimit);
+const char* to_string(CaptureRule);  // "integrate", "map", "auto"
 
 }  // namespace fiberstick

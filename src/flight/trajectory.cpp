@@ -296,22 +296,37 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     r.method = impl_->method;
     bool refining = false;  // re-flying the last step with small steps to find a grazing contact
     long steps = 0;
+    int root_restarts = 0;
     // Obstacles: the index is asked for spheres within `reach` of the particle whenever it has
     // moved reach/2 since the last query, and a step may move it at most reach/4, so no sphere it
     // could touch is ever missing from the slots.
+    // When more spheres are in reach than there are slots, the next query comes before the
+    // particle can have covered half its clearance to the nearest sphere left out, and steps are
+    // capped to match.
     const double reach = 0.5 + 4.0 * s.R;  // a_f
+    const double max_speed = 3.0;           // U0: speeds stay below ~3 U0 in these flows
     Eigen::Vector3d queried = Eigen::Vector3d::Constant(1e300);
+    double requery = 0.5 * reach;
     auto refresh = [&](double t, std::span<const double> y) {
         Impl& m = *impl_;
         const Eigen::Vector3d X = s.position(y.data());
-        if ((X - queried).norm() < 0.5 * reach) return;
+        if ((X - queried).norm() < requery) return;
         queried = X;
         m.found.clear();
         m.index->near(X * a, reach * a, m.found);
+        auto clearance = [&](const SphereObstacle& p) { return (p.center - X * a).norm() - p.radius; };
         std::sort(m.found.begin(), m.found.end(), [&](const SphereObstacle& p, const SphereObstacle& q) {
-            return (p.center - X * a).norm() - p.radius < (q.center - X * a).norm() - q.radius;
+            const double cp = clearance(p), cq = clearance(q);
+            return cp < cq || (cp == cq && p.id < q.id);
         });
-        if (m.found.size() > std::size_t(kObstacleSlots)) m.found.resize(kObstacleSlots);
+        double next = 0.5 * reach;
+        if (m.found.size() > std::size_t(kObstacleSlots)) {
+            const double gap = clearance(m.found[kObstacleSlots]) / a - s.R;  // particle surface to the first left out
+            next = std::clamp(0.5 * gap, 1e-4 * reach, 0.5 * reach);
+            m.found.resize(kObstacleSlots);
+        }
+        if (next != requery) cv.set_max_step(0.5 * next / max_speed);
+        requery = next;
         const bool same = m.found.size() == m.slots.size() &&
                           std::equal(m.found.begin(), m.found.end(), m.slots.begin(),
                                      [](const SphereObstacle& p, const SphereObstacle& q) { return p.id == q.id; });
@@ -328,7 +343,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     if (impl_->index) {
         impl_->slots.clear();
         s.used = 0;
-        cv.set_max_step(0.25 * reach / 3.0);  // speeds stay below ~3 U0 in these flows
+        cv.set_max_step(0.5 * requery / max_speed);
         refresh(t_prev, std::span<const double>(y0.data(), s.n));
     }
     for (;;) {
@@ -337,7 +352,20 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
                 "flight: more than solver.flight.max_steps = {} steps at t = {:.6g} s; gap to the fiber {:.6g} m, "
                 "angle from the upstream axis {:.6g} rad, radial speed {:.6g} m/s",
                 impl_->sol.max_steps, cv.t() * T, cv.state()[0] * a, cv.state()[1], cv.state()[2] * U));
-        const sundials::Result res = cv.step(1e300);
+        sundials::Result res;
+        try {
+            res = cv.step(1e300);
+        } catch (const sundials::CvodeError& e) {
+            // CVODE refuses to go on when a root function stays exactly zero just after a root it
+            // returned ("root found at and very near t", CV_ILL_INPUT): e.g. an obstacle's
+            // closest approach met at a tangent. A re-initialisation at the same state restarts
+            // the root bookkeeping (roots zero at the start are inactive); twice at most.
+            if (e.flag_name() != "CV_ILL_INPUT" || ++root_restarts > 2) throw;
+            const auto yy = cv.state();
+            std::vector<double> here(yy.begin(), yy.end());
+            cv.reinit(cv.t(), std::span<const double>(here.data(), here.size()));
+            continue;
+        }
         ++steps;
         const auto y = cv.state();
         if (path) path->push_back(to_state(cv.t(), y));

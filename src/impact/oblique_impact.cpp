@@ -226,7 +226,12 @@ struct FullModel {
                 const Vector3d du = dk_T * xi_eff + e.g * (e.k_T * e.vs + e.eta * vs_dot) + deta * e.vs;
                 e.rate_s = xi.dot(du) - dFlim;
                 if (f) {
-                    const Vector3d perp = du - xi.dot(du) * xi;
+                    // Fix (test_oblique_impact, curved targets): du holds the normal part
+                    // eta dvs/ds . n = -g eta vs . ndot of the turning tangent plane, while the
+                    // plane's turn is applied by the last term: turning by that part too pushed xi
+                    // out of the tangent plane (F_s gained a normal component doing unbooked
+                    // work). Only the in-plane part of du turns the slip direction.
+                    const Vector3d perp = du - xi.dot(du) * xi - n.dot(du) * n;
                     f->template segment<3>(S) = perp / std::max(e.Flim, 1e-300) - e.g * xi.dot(e.ndot) * n;
                 }
             }
@@ -247,7 +252,7 @@ struct FullModel {
                 const Vector3d du = dk_R * xr_eff + e.g * (e.k_R * p.R * e.Om_r + e.eta_R * Omr_dot) + deta_R * e.Om_r;
                 e.rate_r = xr.dot(du) - dk_R * p.theta_c * p.R;
                 if (f) {
-                    const Vector3d perp = du - xr.dot(du) * xr;
+                    const Vector3d perp = du - xr.dot(du) * xr - n.dot(du) * n;  // in-plane only, as for sliding
                     f->template segment<3>(R) = perp / std::max(e.Mrc, 1e-300) - e.g * xr.dot(e.ndot) * n;
                 }
             }
@@ -397,7 +402,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                 return pick(ee);
             };
         };
-        if (yb[Q] <= q_rupture) {
+        if (yb[Q] <= q_rupture && e1.p < 0.0) {
             if (ya[Q] > q_rupture) consider(Ev::rupture, ode.locate(0, q_rupture));
             else consider(Ev::rupture, typename Ode::Located{ode.s_prev(), ya, ya});  // restarted on the rupture point
         }
@@ -406,13 +411,23 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         const Modes& m = mdl.m;
         if (m.slide == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Flim - ee.u_s.norm(); };
-            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::slide_slip, ode.locate_fn(fn(g)));
+            // Fix (test_oblique_impact, Hertz): at a Hertz touch the limit and the trial force
+            // are both exactly 0 (g = 0), so a trial outgrowing the limit from the first instant
+            // was never seen as a crossing and the spring stayed stuck beyond its limit for the
+            // whole contact (it even returned more energy than it took). Both exactly 0 with
+            // g(e1) < 0 now switches at the step's start (locate_fn returns the start). (Not
+            // merely g(e0) == 0: a re-stick leaves g = 0 too, and must not flip back at once.)
+            const bool from_zero = e0.Flim == 0.0 && e0.u_s.norm() == 0.0;
+            if ((g(e0) > 0 && g(e1) <= 0) || (from_zero && g(e1) < 0))
+                consider(Ev::slide_slip, ode.locate_fn(fn(g)));
         } else if (m.slide == Spring::slip && e0.rate_s > 0 && e1.rate_s <= 0) {
             consider(Ev::slide_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_s; })));
         }
         if (m.twist == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Mtc - std::abs(ee.u_t); };
-            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::twist_slip, ode.locate_fn(fn(g)));
+            const bool from_zero = e0.Mtc == 0.0 && e0.u_t == 0.0;  // as for sliding (Hertz touch)
+            if ((g(e0) > 0 && g(e1) <= 0) || (from_zero && g(e1) < 0))
+                consider(Ev::twist_slip, ode.locate_fn(fn(g)));
         } else if (m.twist == Spring::slip && e0.rate_t > 0 && e1.rate_t <= 0) {
             consider(Ev::twist_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_t; })));
         }
@@ -446,7 +461,9 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         }
         // A spring's loading rate (in s-time, a factor d delta/dq) vanishes at the fold, so its
         // switch can coincide with the rupture there: the rupture wins.
-        if (ev != Ev::rupture && y_ev[Q] <= q_rupture + 1e-9) {
+        // (Only while unloading, as for the rupture test above: a Hertz contact starts at q = 0,
+        // below its q_rupture, and a switch at touch must not end it -- test_oblique_impact.)
+        if (ev != Ev::rupture && y_ev[Q] <= q_rupture + 1e-9 && e1.p < 0.0) {
             if (yb[Q] <= q_rupture) ev = Ev::rupture, y_ev = ya[Q] > q_rupture ? ode.locate(0, q_rupture).y : Vec(ya);
         }
         if (ev == Ev::rupture) {
@@ -465,12 +482,16 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                 ode.set_tolerances(rtol_after, atol_after);
                 break;
             case Ev::slide_slip:
-                mdl.m.slide = Spring::slip, y.template segment<3>(S) = e.u_s.normalized(); break;
+                // at a Hertz touch the trial force is 0 at the switch: its direction from the step's end
+                mdl.m.slide = Spring::slip;
+                y.template segment<3>(S) = e.u_s.norm() > 0 ? e.u_s.normalized() : e1.u_s.normalized(); break;
             case Ev::slide_stick:
                 // reset so the force sits exactly at the limit (contact.md section 4)
                 mdl.m.slide = Spring::stick;
                 y.template segment<3>(S) = (e.u_s - e.eta * e.vs) / e.k_T; break;
-            case Ev::twist_slip: mdl.m.twist = Spring::slip, mdl.m.twist_sign = e.u_t >= 0 ? 1.0 : -1.0; break;
+            case Ev::twist_slip:
+                mdl.m.twist = Spring::slip;
+                mdl.m.twist_sign = (e.u_t != 0 ? e.u_t : e1.u_t) >= 0 ? 1.0 : -1.0; break;  // (Hertz touch: as above)
             case Ev::twist_stick: mdl.m.twist = Spring::stick, y[PHI] = (e.u_t - e.eta_Q * e.Om_t) / e.k_Q; break;
             case Ev::roll_slip: mdl.m.roll = Spring::slip, y.template segment<3>(R) = e.u_r.normalized(); break;
             case Ev::roll_stick:
@@ -525,6 +546,10 @@ Frame make_frame(const ContactSetup& c, const TargetGeometry& target, const Part
     P.x0 = touch.position;
     const EpisodeGeometry geo = episode_geometry(fr.pr);
     fr.q_start = geo.q_start, fr.q_rupture = geo.q_rupture;
+    // Hertz: separation at delta = 0 is q = 0, where dt/ds = 4 q^3 vanishes; a tangential
+    // departure (zero normal speed, e.g. off a curved target) would never reach it in s. The
+    // contact is over at delta = 1e-12 L (force 1e-18 of the impact scale).
+    if (c.law == NormalModel::hertz) fr.q_rupture = 1e-3;
     return fr;
 }
 
@@ -546,7 +571,7 @@ void classify_rest(ObliqueResult& r, const ContactSetup& c) {
 
 template <class Law>
 ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const ParticleState& touch,
-                      const ExternalLoad* load, const ContactSolverSpec& sol) {
+                      const ExternalLoad* load, const ContactSolverSpec& sol, std::span<const TargetGeometry> blockers) {
     const Frame fr = make_frame(c, target, touch, load);
     const Params& P = fr.P;
     const ProblemUnits& u = fr.u;
@@ -608,7 +633,8 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
         const double ke_full = kinetic(ye, P) * E_u;
         const double ke_red = 0.5 * c.mass * st.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * st.spin.squaredNorm();
         const QuasiStaticEnd qs = run_quasi_static(c, target, st, r.contact_time, load, sol,
-                                                   std::max(0.0, sol.post_stick_time - r.stats.reduced_time));
+                                                   std::max(0.0, sol.post_stick_time - r.stats.reduced_time), blockers);
+        r.blocked = qs.kind == QuasiStaticEnd::Kind::blocked;
         r.stats.reduced_steps += qs.steps;
         r.stats.rhs_evals += qs.rhs_evals;
         r.stats.slip_events += qs.events;
@@ -653,18 +679,21 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
 }  // namespace
 
 ObliqueResult resolve_oblique_impact(const ContactSetup& c, const TargetGeometry& target, const ParticleState& touch,
-                                     const ExternalLoad* load, const ContactSolverSpec& sol) {
-    if (c.law == NormalModel::jkr) return resolve<JkrLaw>(c, target, touch, load, sol);
-    return resolve<HertzLaw>(c, target, touch, load, sol);
+                                     const ExternalLoad* load, const ContactSolverSpec& sol,
+                                     std::span<const TargetGeometry> blockers) {
+    if (c.law == NormalModel::jkr) return resolve<JkrLaw>(c, target, touch, load, sol, blockers);
+    return resolve<HertzLaw>(c, target, touch, load, sol, blockers);
 }
 
 ObliqueResult resolve_resting_contact(const ContactSetup& c, const TargetGeometry& target, const ParticleState& at_rest,
-                                      const ExternalLoad* load, const ContactSolverSpec& sol) {
+                                      const ExternalLoad* load, const ContactSolverSpec& sol,
+                                      std::span<const TargetGeometry> blockers) {
     ObliqueResult r;
     r.touch = at_rest;
     r.stick_certain = true;
     ++r.stats.mode_switches;
-    const QuasiStaticEnd qs = run_quasi_static(c, target, at_rest, 0.0, load, sol, sol.post_stick_time);
+    const QuasiStaticEnd qs = run_quasi_static(c, target, at_rest, 0.0, load, sol, sol.post_stick_time, blockers);
+    r.blocked = qs.kind == QuasiStaticEnd::Kind::blocked;
     r.stats.reduced_steps = qs.steps, r.stats.rhs_evals = qs.rhs_evals, r.stats.slip_events = qs.events;
     r.stats.reduced_time = qs.time;
     r.contact_time = qs.time;

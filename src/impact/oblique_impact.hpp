@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <span>
 
 namespace fiberstick::impact {
 
@@ -86,21 +87,24 @@ struct ObliqueResult {
     double roll_angle = 0.0;           // rad: integral of |Omega_r| dt
     double twist_angle = 0.0;          // rad: integral of |Omega_t| dt
     bool stick_certain = false;        // the normal energy fell below the rupture point's
+    bool blocked = false;              // the post-stick motion ended against one of the blockers
     ObliqueEnergy energy;
     ObliqueStats stats;
 };
 
 // Resolves one contact episode from first touch (`touch`: the particle's centre exactly at
-// contact, gap zero) with the external load (nullptr = none). Throws NumericalError with the state.
+// contact, gap zero) with the external load (nullptr = none). `blockers`: other bodies (the
+// fiber, neighbouring deposits) that end a post-stick roll or slide when the particle touches
+// them (it then rests against both). Throws NumericalError with the state.
 ObliqueResult resolve_oblique_impact(const ContactSetup& setup, const TargetGeometry& target,
                                      const ParticleState& touch, const ExternalLoad* load,
-                                     const ContactSolverSpec& solver);
+                                     const ContactSolverSpec& solver, std::span<const TargetGeometry> blockers = {});
 
 // A particle resting in its adhesive well (zero-load equilibrium, springs relaxed) on which a
 // load acts from now on: resolved by the reduced model (to rest, rolling/sliding, detachment).
 ObliqueResult resolve_resting_contact(const ContactSetup& setup, const TargetGeometry& target,
                                       const ParticleState& at_rest, const ExternalLoad* load,
-                                      const ContactSolverSpec& solver);
+                                      const ContactSolverSpec& solver, std::span<const TargetGeometry> blockers = {});
 
 // The impact frame of a single-impact scene: surface normal +z at the first contact point,
 // tangential approach along +x (a fiber's axis along y, a sphere's centre below the contact).

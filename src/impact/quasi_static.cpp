@@ -281,7 +281,8 @@ void choose_modes(Model& model, Vec& y, const ContactSetup& c, double v_eps, dou
 }  // namespace
 
 QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& target, const ParticleState& start,
-                                double t0, const ExternalLoad* load, const ContactSolverSpec& sol, double max_time) {
+                                double t0, const ExternalLoad* load, const ContactSolverSpec& sol, double max_time,
+                                std::span<const TargetGeometry> blockers) {
     Setup s;
     s.kind = target.kind;
     s.dir = target.direction.normalized();
@@ -367,7 +368,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
         Model& mdl = ode.rhs();
         mdl.evaluate(ode.y(), e1);
         // events of this step; the earliest wins
-        enum class Ev { none, limit, stop, detach, time } ev = Ev::none;
+        enum class Ev { none, limit, stop, detach, time, block } ev = Ev::none;
         double s_ev = ode.s();
         Vec y_ev = ode.y();
         auto consider = [&](Ev kind, const auto& loc) {
@@ -408,6 +409,12 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             if (g(e0) > 0 && g(e1) <= 0) consider(Ev::stop, located(g));
         }
         if (ode.y()[T] >= t_end) consider(Ev::time, ode.locate(T, t_end));
+        // touching another body: the particle comes to rest against both
+        for (const TargetGeometry& b : blockers) {
+            auto gap = [&](const Vec& yy) { return height_above(b, target.point + s.rp * yy.segment<3>(P)) / s.rp - 1.0; };
+            if (gap(ode.y_prev()) > 0.0 && gap(ode.y()) <= 0.0)
+                consider(Ev::block, ode.locate_fn([&](const Vec& yy, const Vec&) { return gap(yy); }));
+        }
         if (ev == Ev::none) {
             e0 = e1;
             continue;
@@ -416,6 +423,12 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
         mdl.evaluate(y_ev, e);
         if (ev == Ev::detach) return finish(QuasiStaticEnd::Kind::detached, y_ev, e);
         if (ev == Ev::time) return finish(QuasiStaticEnd::Kind::time_limit, y_ev, e);
+        if (ev == Ev::block) {
+            Vec y_stop = y_ev;  // stopped by the second contact: its kinetic energy is left out
+            out.projection_loss += kinetic(y_stop, s);
+            y_stop.segment<3>(V).setZero(), y_stop.segment<3>(W).setZero();
+            return finish(QuasiStaticEnd::Kind::blocked, y_stop, e);
+        }
         ++out.events;
         if (out.events > 100000)
             throw NumericalError("quasi-static post-stick model: more than 100000 stick-slip events (chattering)");

@@ -14,7 +14,7 @@ namespace fiberstick::impact {
 std::optional<double> jkr_radius_under_load(double f);
 
 struct QuasiStaticEnd {
-    enum class Kind { rest, detached, time_limit } kind = Kind::rest;
+    enum class Kind { rest, detached, time_limit, blocked } kind = Kind::rest;
     ParticleState state;      // at rest, at the loss of equilibrium, or at the time limit
     double time = 0.0;        // s, from the start of the reduced phase
     double normal_force = 0.0;  // F_ne at the end, N (equilibrium)
@@ -28,6 +28,7 @@ struct QuasiStaticEnd {
 // `max_time` seconds. t0: the episode time at the start (for the load).
 QuasiStaticEnd run_quasi_static(const ContactSetup& setup, const TargetGeometry& target,
                                 const ParticleState& start, double t0, const ExternalLoad* load,
-                                const ContactSolverSpec& solver, double max_time);
+                                const ContactSolverSpec& solver, double max_time,
+                                std::span<const TargetGeometry> blockers = {});
 
 }  // namespace fiberstick::impact

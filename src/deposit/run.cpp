@@ -1,0 +1,400 @@
+#include "deposit/run.hpp"
+
+#include "core/errors.hpp"
+#include "flight/efficiency.hpp"
+#include "flight/flow_field.hpp"
+#include "flight/flow_load.hpp"
+#include "impact/contact_setup.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <numbers>
+#include <thread>
+
+namespace fiberstick::deposit {
+
+using Eigen::Vector3d;
+
+const char* to_string(Fate f) {
+    switch (f) {
+        case Fate::captured: return "captured";
+        case Fate::rebounded: return "rebounded";
+        case Fate::detached: return "detached";
+        case Fate::exited: return "exited";
+        case Fate::lost: return "lost";
+    }
+    return "?";
+}
+
+const char* adhesion_parameter_definition() {
+    return "Ad = w / (2 rho_p U0^2 r_p) = gamma / (rho_p U0^2 r_p), gamma the pair surface energy per surface "
+           "(w = 2 gamma), U0 the approach velocity of the flow, r_p the particle radius (Liu, Li & Chen, "
+           "arXiv:1511.02315)";
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+Interval wilson(std::int64_t k, std::int64_t n, double scale) {
+    Interval out;
+    if (n <= 0) return out;
+    const double p = double(k) / double(n), z = 1.959963984540054, nn = double(n);
+    const double centre = (p + z * z / (2 * nn)) / (1 + z * z / nn);
+    const double half = z * std::sqrt(p * (1 - p) / nn + z * z / (4 * nn * nn)) / (1 + z * z / nn);
+    out.value = p * scale;
+    out.low = std::max(0.0, centre - half) * scale;
+    out.high = std::min(1.0, centre + half) * scale;
+    return out;
+}
+
+// The deposit as the flight sees it, recording every query (point and reach) so that a
+// speculative history can be checked exactly against deposits added after its snapshot.
+class RecordingIndex final : public flight::ObstacleIndex {
+public:
+    explicit RecordingIndex(const Deposit& d) : dep_(&d) {}
+    void near(const Vector3d& point, double reach, std::vector<flight::SphereObstacle>& out) const override {
+        queries.push_back({point, reach});
+        dep_->near(point, reach, out);
+    }
+    struct Query {
+        Vector3d point;
+        double reach;
+    };
+    mutable std::vector<Query> queries;
+
+private:
+    const Deposit* dep_;
+};
+
+// Everything a particle's history produced, to be committed in order.
+struct Outcome {
+    ParticleEnd end;
+    std::vector<ImpactEvent> impacts;
+    bool deposits = false;
+    Vector3d rest = Vector3d::Zero();
+    std::int64_t parent = -1;
+    std::vector<RecordingIndex::Query> queries;  // the flight's index queries, for the batch validity check
+    std::int64_t corrected_contacts = 0;
+    double max_correction = 0.0;
+    double flight_s = 0.0, impact_s = 0.0;
+    std::exception_ptr error;
+};
+
+struct Shared {
+    const Scene* scene;
+    const flight::FlowField* flow;
+    flight::ParticleInFlow particle;
+    impact::ContactSetup fiber_setup, deposit_setup;
+    impact::TargetGeometry fiber;
+    double window = 0.0, length = 0.0, spin_tau = 0.0;
+    double binding_energy = 0.0;  // of a deposit on its holder, J
+};
+
+// One particle's whole history against the deposit `dep` (read only).
+void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& flight, const Deposit& dep, Outcome& out) {
+    const Scene& scene = *sh.scene;
+    const double U = sh.flow->velocity();
+    const std::uint64_t seed = scene.injection.seed;
+    // the same psi draw as `fiberstick efficiency`'s Monte Carlo; z from an independent stream
+    const double psi = U * sh.window * (2.0 * flight::counter_uniform(seed, std::uint64_t(k)) - 1.0);
+    const double z = sh.length * flight::counter_uniform(seed ^ 0x9e3779b97f4a7c15ULL, std::uint64_t(k));
+    flight::FlightState state = flight::inlet_state(*sh.flow, psi, z);
+    Vector3d spin = Vector3d::Zero();
+    double spin_time = 0.0;
+    bool was_detached = false;
+    RecordingIndex index(dep);
+    flight.set_obstacles(&index);
+    struct Keep {  // hand the queries to the outcome however the history ends
+        RecordingIndex& i;
+        Outcome& o;
+        ~Keep() { o.queries = std::move(i.queries); }
+    } keep{index, out};
+    const flight::FlowLoad load(*sh.flow, sh.particle, scene.flow->viscosity);
+    for (;;) {
+        const auto t0 = Clock::now();
+        const flight::FlightResult fr = flight.fly(state);
+        const auto t1 = Clock::now();
+        out.flight_s += seconds(t0, t1);
+        if (fr.end == flight::FlightEnd::outlet) {
+            out.end.fate = out.end.contacts == 0 ? Fate::exited : was_detached ? Fate::detached : Fate::rebounded;
+            return;
+        }
+        if (fr.end == flight::FlightEnd::time_limit) {
+            out.end.fate = Fate::lost;
+            return;
+        }
+        if (out.end.contacts >= scene.deposit.max_contacts) {
+            out.end.fate = Fate::lost;
+            return;
+        }
+        ++out.end.contacts;
+        const bool on_deposit = fr.end == flight::FlightEnd::deposit_contact;
+        impact::TargetGeometry target = sh.fiber;
+        if (on_deposit) {
+            target.kind = TargetKind::sphere;
+            target.point = fr.obstacle.center;
+            target.radius = fr.obstacle.radius;
+        }
+        const impact::ContactSetup& setup = on_deposit ? sh.deposit_setup : sh.fiber_setup;
+        ImpactEvent ev;
+        ev.particle = k;
+        ev.contact = out.end.contacts;
+        ev.on_deposit = on_deposit;
+        ev.target_id = on_deposit ? fr.obstacle.id : -1;
+        ev.position = fr.state.position;
+        ev.position_angle = position_angle(fr.state.position);
+        const Vector3d n = impact::outward_normal(target, fr.state.position);
+        ev.normal_speed = std::max(0.0, -fr.state.velocity.dot(n));
+        ev.tangential_speed = (fr.state.velocity - fr.state.velocity.dot(n) * n).norm();
+        ev.tangential_restitution = std::numeric_limits<double>::quiet_NaN();
+        // the spin relaxes under the rotational Stokes drag between contacts
+        spin *= std::exp(-(fr.state.time - spin_time) / sh.spin_tau);
+        if (scene.deposit.capture == CaptureRule::touch) {
+            ev.capture_on_touch = true;
+            ev.outcome = impact::ObliqueOutcome::stick;
+            out.impacts.push_back(ev);
+            out.end.fate = Fate::captured;
+            out.deposits = true, out.rest = fr.state.position, out.parent = ev.target_id;
+            return;
+        }
+        impact::ParticleState touch{fr.state.position, fr.state.velocity, spin};
+        // a contact found past the touching distance (a grazing step): put the centre back on it
+        const double overlap = sh.particle.radius - impact::height_above(target, touch.position);
+        if (overlap > 1e-6 * sh.particle.radius) {
+            touch.position += overlap * n;
+            ++out.corrected_contacts;
+            out.max_correction = std::max(out.max_correction, overlap);
+            ev.position = touch.position;
+        }
+        // the bodies a post-stick roll or slide would run into: the fiber and the deposits around
+        std::vector<impact::TargetGeometry> blockers;
+        {
+            std::vector<flight::SphereObstacle> near;
+            const double reach = on_deposit ? 2.0 * (fr.obstacle.radius + sh.particle.radius) : sh.fiber.radius + 2.0 * sh.particle.radius;
+            dep.near(touch.position, reach, near);
+            for (const auto& o : near) {
+                if (on_deposit && o.id == fr.obstacle.id) continue;
+                impact::TargetGeometry b;
+                b.kind = TargetKind::sphere, b.point = o.center, b.radius = o.radius;
+                blockers.push_back(b);
+            }
+            if (on_deposit) blockers.push_back(sh.fiber);
+        }
+        const impact::ObliqueResult r =
+            impact::resolve_oblique_impact(setup, target, touch, &load, scene.solver.contact, blockers);
+        out.impact_s += seconds(t1, Clock::now());
+        ev.outcome = r.outcome;
+        ev.energy = r.energy;
+        if (r.outcome == impact::ObliqueOutcome::rebound) {
+            const Vector3d n_out = r.normal_at_exit;
+            const double vn_out = r.exit.velocity.dot(n_out);
+            ev.restitution = ev.normal_speed > 0 ? vn_out / ev.normal_speed : 0.0;
+            const Vector3d vt_in = fr.state.velocity - fr.state.velocity.dot(n) * n;
+            if (vt_in.norm() > 0) {
+                Vector3d t = vt_in.normalized();
+                t = (t - t.dot(n_out) * n_out).normalized();
+                ev.tangential_restitution = (r.exit.velocity - vn_out * n_out).dot(t) / vt_in.norm();
+            }
+        }
+        if (on_deposit) {
+            // the impulse the held deposit would have taken, against its binding energy
+            const double J = sh.particle.mass * (r.exit.velocity - fr.state.velocity).norm();
+            ev.dislodging = J * J / (2.0 * sh.particle.mass) > sh.binding_energy;
+        }
+        out.impacts.push_back(ev);
+        if (r.outcome == impact::ObliqueOutcome::rebound || r.outcome == impact::ObliqueOutcome::detached) {
+            was_detached = was_detached || r.outcome == impact::ObliqueOutcome::detached;
+            // the contact broke at a gap of ~delta_C; the flight starts 1e-4 r_p further out so
+            // that its contact roots do not start at zero (CVODE refuses a root at t0)
+            state.position = r.exit.position + 1e-4 * sh.particle.radius * r.normal_at_exit;
+            state.velocity = r.exit.velocity;
+            state.time = fr.state.time + r.contact_time;
+            spin = r.exit.spin;
+            spin_time = state.time;
+            continue;
+        }
+        out.end.fate = Fate::captured;
+        out.end.moving_at_time_limit = r.outcome == impact::ObliqueOutcome::moving;
+        out.deposits = true, out.rest = r.exit.position, out.parent = ev.target_id;
+        return;
+    }
+}
+
+// Whether a deposit added at `c` (radius rc) would have been returned by one of the queries
+// (the index returns spheres whose surface is within the reach; periodic in z).
+bool seen_by(const std::vector<RecordingIndex::Query>& queries, const Vector3d& c, double rc, double length) {
+    for (const auto& q : queries) {
+        double dz = std::fmod(q.point.z() - c.z(), length);
+        if (dz > 0.5 * length) dz -= length;
+        if (dz < -0.5 * length) dz += length;
+        const double dx = q.point.x() - c.x(), dy = q.point.y() - c.y();
+        const double lim = (q.reach + rc) * (1.0 + 1e-9);
+        if (dx * dx + dy * dy + dz * dz <= lim * lim) return true;
+    }
+    return false;
+}
+
+double seeding_window(const Scene& scene, const flight::FlowField& flow, flight::TrajectoryIntegrator& flight,
+                      const flight::ParticleInFlow& particle) {
+    const double U = flow.velocity(), a = flow.fiber_radius();
+    const double y_max = flow.inlet().y_max;
+    if (scene.injection.window) {
+        if (*scene.injection.window > y_max)
+            throw InputError(fmt::format("{}: injection.window = {:g} m is wider than the flow's inlet: allowed (0, {:.6g}] m",
+                                         scene.source, *scene.injection.window, y_max));
+        return *scene.injection.window;
+    }
+    // auto: 20% wider than the capture width of the bare fiber (as `fiberstick efficiency`)
+    const flight::LimitingTrajectories lim = flight::limiting_trajectories(flight, flow);
+    const double w = lim.any_hit ? 1.2 * std::max(std::abs(lim.psi_upper), std::abs(lim.psi_lower)) / U + 0.05 * a
+                                 : 2.0 * (1.0 + particle.interception) * a;
+    return std::min(w, y_max * (1.0 - 1e-9));
+}
+
+}  // namespace
+
+RunResult run_deposition(const Scene& scene, const RunControl& control) {
+    if (!scene.fiber || !scene.flow)
+        throw InputError(fmt::format("{}: `fiberstick run` needs the [fiber] and [flow] tables", scene.source));
+    const auto t_start = Clock::now();
+    const std::unique_ptr<flight::FlowField> flow = flight::make_flow_field(*scene.flow, scene.fiber->diameter);
+    Shared sh;
+    sh.scene = &scene;
+    sh.flow = flow.get();
+    sh.particle = flight::particle_in_flow(scene, *flow);
+    sh.fiber_setup = impact::make_contact_setup(scene);
+    {
+        Scene s2 = scene;  // particle on a deposited particle of its own kind
+        s2.target.kind = TargetKind::sphere;
+        s2.target.diameter = scene.particle.diameter;
+        s2.target.material = scene.particle.material;
+        s2.contact.fiber_radius_rule = FiberRadiusRule::cross;
+        sh.deposit_setup = impact::make_contact_setup(s2);
+        const impact::ContactSetup& d = sh.deposit_setup;
+        sh.binding_energy = 1.542585 * d.pull_off_force * d.critical_overlap;
+    }
+    sh.fiber.kind = TargetKind::fiber;
+    sh.fiber.point = Vector3d::Zero();
+    sh.fiber.direction = Vector3d::UnitZ();
+    sh.fiber.radius = 0.5 * scene.fiber->diameter;
+    sh.length = scene.fiber->length > 0 ? scene.fiber->length : 40.0 * scene.particle.diameter;
+    sh.spin_tau = flight::spin_relaxation_time(sh.particle, scene.flow->viscosity);
+
+    const int threads = std::max(1, control.threads);
+    std::vector<std::unique_ptr<flight::TrajectoryIntegrator>> flights;
+    for (int t = 0; t < threads; ++t)
+        flights.push_back(std::make_unique<flight::TrajectoryIntegrator>(*flow, sh.particle, scene.solver.flight));
+    sh.window = seeding_window(scene, *flow, *flights[0], sh.particle);
+
+    RunResult res;
+    res.particle = sh.particle;
+    res.window = sh.window;
+    res.flight_method = flights[0]->method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams";
+    res.adhesion_parameter = sh.fiber_setup.surface_energy /
+                             (scene.particle.density * scene.flow->velocity * scene.flow->velocity * sh.particle.radius);
+    res.deposit = std::make_unique<Deposit>(sh.fiber.radius, sh.length, sh.particle.radius);
+    Deposit& dep = *res.deposit;
+
+    const std::int64_t total = scene.injection.count;
+    // one thread: strictly sequential; more: speculative batches (see run.hpp)
+    const std::int64_t batch = threads == 1 ? 1 : 64 * threads;
+    std::vector<Outcome> outs;
+    RunCounts& c = res.counts;
+    for (std::int64_t k0 = 0; k0 < total; k0 += batch) {
+        if (control.stop && control.stop->load()) {
+            res.interrupted = true;
+            break;
+        }
+        const std::int64_t k1 = std::min(total, k0 + batch);
+        outs.assign(std::size_t(k1 - k0), Outcome{});
+        auto work = [&](int t) {
+            for (std::int64_t k = k0 + t; k < k1; k += threads) {
+                Outcome& o = outs[std::size_t(k - k0)];
+                try {
+                    simulate(sh, k, *flights[std::size_t(t)], dep, o);
+                } catch (...) {
+                    o.error = std::current_exception();
+                }
+            }
+        };
+        std::vector<std::thread> pool;
+        for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
+        work(0);
+        for (auto& th : pool) th.join();
+        // commit in order
+        std::vector<std::int64_t> added;  // deposits added in this batch
+        const auto tc = Clock::now();
+        for (std::int64_t k = k0; k < k1; ++k) {
+            Outcome& o = outs[std::size_t(k - k0)];
+            bool stale = false;
+            for (std::int64_t id : added)
+                if (seen_by(o.queries, dep.at(id).position, dep.at(id).radius, sh.length)) {
+                    stale = true;
+                    break;
+                }
+            if (stale) {
+                o = Outcome{};
+                ++res.timings.recomputed;
+                try {
+                    simulate(sh, k, *flights[0], dep, o);
+                } catch (...) {
+                    o.error = std::current_exception();
+                }
+            }
+            if (o.error) {
+                // stop here: the result covers the particles before this one, the failure is reported
+                try {
+                    std::rethrow_exception(o.error);
+                } catch (const NumericalError& e) {
+                    res.failure = fmt::format("particle {} (seed {}): {}", k, scene.injection.seed, e.what());
+                }
+                res.interrupted = true;
+                break;
+            }
+            res.timings.flight += o.flight_s;
+            res.timings.impact += o.impact_s;
+            ++c.injected;
+            if (o.end.contacts > 0) ++c.collided;
+            c.impacts += std::int64_t(o.impacts.size());
+            for (auto& ev : o.impacts) c.dislodging_hits += ev.dislodging;
+            c.corrected_contacts += o.corrected_contacts;
+            c.max_contact_correction = std::max(c.max_contact_correction, o.max_correction);
+            switch (o.end.fate) {
+                case Fate::captured: ++c.captured; break;
+                case Fate::rebounded: ++c.rebounded; break;
+                case Fate::detached: ++c.detached; break;
+                case Fate::exited: ++c.exited; break;
+                case Fate::lost: ++c.lost; break;
+            }
+            if (o.deposits) {
+                o.end.deposit_id = dep.add(o.rest, sh.particle.radius, o.parent);
+                added.push_back(o.end.deposit_id);
+                if (o.parent < 0) ++c.captured_on_fiber;
+                else ++c.captured_on_deposit;
+                c.moving_at_time_limit += o.end.moving_at_time_limit;
+            }
+            for (auto& ev : o.impacts) res.impacts.push_back(std::move(ev));
+            res.particles.push_back(o.end);
+        }
+        res.timings.deposit += seconds(tc, Clock::now());
+        if (!res.failure.empty()) break;
+        if (control.progress) control.progress(k1, total);
+    }
+    // phi: collided fraction of the seeded flux, scaled to the fiber's projected width
+    const double scale = sh.window / sh.fiber.radius;  // (2 w) / (2 a_f)
+    res.phi = wilson(c.collided, c.injected, scale);
+    res.h = wilson(c.captured, c.collided, 1.0);
+    res.eta = wilson(c.captured, c.injected, scale);
+    res.eta.value = res.phi.value * res.h.value;  // eta = phi h (deposition.md section 5)
+    res.timings.total = seconds(t_start, Clock::now());
+    return res;
+}
+
+}  // namespace fiberstick::deposit

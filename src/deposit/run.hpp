@@ -1,0 +1,109 @@
+#pragma once
+// The deposition run (deposition.md): particles arrive one at a time (dilute aerosol), each
+// flight -> contact with the fiber or a deposit -> 3-D impact episode with the flow's load ->
+// rebound and fly on, or stick -> post-stick motion -> at rest as a deposit (or detached and
+// flying on, or leaving). Deposits at rest are held fixed when later particles hit them; a hit
+// whose impulse would give the hit deposit more kinetic energy than its adhesive binding energy
+// (1.542585 F_C delta_C, zero load to rupture) is counted as `dislodging`, not applied.
+//
+// Determinism: particle k's seed depends on (seed, k) only, and the run has the semantics of
+// the sequential one for any number of threads: batches of particles fly in parallel against
+// the deposit as it was at the batch start, and are committed in order; a particle whose flight
+// came within the index's reach of a deposit added earlier in its batch is recomputed
+// sequentially. So outputs are bit-identical for any thread count.
+#include "core/scene.hpp"
+#include "deposit/deposit.hpp"
+#include "flight/trajectory.hpp"
+#include "impact/oblique_impact.hpp"
+
+#include <Eigen/Core>
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace fiberstick::deposit {
+
+// Every injected particle ends in exactly one of these.
+enum class Fate {
+    captured,   // at rest on the fiber or a deposit (or still rolling at post_stick_time: see moving_at_time_limit)
+    rebounded,  // touched, bounced, and left the domain
+    detached,   // stuck, was pulled off by the flow, and left the domain
+    exited,     // never touched anything
+    lost,       // gave up: deposit.max_contacts contacts or the flight's time limit
+};
+const char* to_string(Fate);
+
+struct ImpactEvent {
+    std::int64_t particle = 0;
+    int contact = 0;                 // 1-based contact number of this particle
+    bool on_deposit = false;
+    std::int64_t target_id = -1;     // -1: the fiber; else the deposit's id
+    double position_angle = 0.0;     // rad from the upstream stagnation line, of the touch point's centre
+    Eigen::Vector3d position = Eigen::Vector3d::Zero();  // centre at touch, m
+    double normal_speed = 0.0, tangential_speed = 0.0;   // m/s at touch
+    impact::ObliqueOutcome outcome = impact::ObliqueOutcome::rebound;
+    double restitution = 0.0;                 // normal (rebound)
+    double tangential_restitution = 0.0;      // NaN when undefined
+    impact::ObliqueEnergy energy;
+    bool dislodging = false;
+    bool capture_on_touch = false;            // deposit.capture = "touch": not resolved
+};
+
+struct ParticleEnd {
+    Fate fate = Fate::exited;
+    int contacts = 0;
+    std::int64_t deposit_id = -1;   // captured: its id in the deposit
+    bool moving_at_time_limit = false;
+};
+
+struct RunCounts {
+    std::int64_t injected = 0, collided = 0, captured = 0, captured_on_fiber = 0, captured_on_deposit = 0;
+    std::int64_t rebounded = 0, detached = 0, exited = 0, lost = 0;
+    std::int64_t impacts = 0, dislodging_hits = 0, moving_at_time_limit = 0;
+    // contacts the flight found past the touching distance, moved back onto it (and the largest move, m)
+    std::int64_t corrected_contacts = 0;
+    double max_contact_correction = 0.0;
+};
+
+struct Interval {
+    double value = 0.0, low = 0.0, high = 0.0;  // 95% Wilson interval (Wilson 1927)
+};
+
+struct RunTimings {
+    double flight = 0.0, impact = 0.0, deposit = 0.0, total = 0.0;  // seconds of CPU (summed over threads) / wall
+    std::int64_t recomputed = 0;   // particles re-flown because a batch neighbour's deposit was near their path
+};
+
+struct RunResult {
+    RunCounts counts;
+    Interval phi, h, eta;                 // collision efficiency, sticking probability, eta = phi h
+    double window = 0.0;                  // seeding half-width (upstream y), m
+    double adhesion_parameter = 0.0;      // Ad = gamma / (rho_p U0^2 r_p)
+    flight::ParticleInFlow particle;
+    std::unique_ptr<Deposit> deposit;
+    std::vector<ImpactEvent> impacts;
+    std::vector<ParticleEnd> particles;
+    RunTimings timings;
+    bool interrupted = false;             // stopped early: counts cover the particles finished
+    std::string failure;                  // non-empty: a numerical failure stopped the run (particle, state)
+    std::string flight_method;            // "cvode_adams" | "cvode_bdf"
+};
+
+// The adhesion parameter's definition, printed with every run (deposition.md section 2).
+const char* adhesion_parameter_definition();
+
+struct RunControl {
+    int threads = 1;
+    // called from the committing thread with (particles done, total)
+    std::function<void(std::int64_t, std::int64_t)> progress;
+    const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to stop after the current batch
+};
+
+// Throws InputError for scenes without [fiber]/[flow], NumericalError with the particle and state.
+RunResult run_deposition(const Scene& scene, const RunControl& control = {});
+
+}  // namespace fiberstick::deposit

@@ -1,0 +1,38 @@
+#include "flight/flow_load.hpp"
+
+#include <cmath>
+#include <numbers>
+
+namespace fiberstick::flight {
+
+FlowLoad::FlowLoad(const FlowField& flow, const ParticleInFlow& particle, double viscosity, double)
+    : flow_(&flow), p_(particle) {
+    const double d = 2.0 * particle.radius;
+    rotational_drag_ = std::numbers::pi * viscosity * d * d * d;
+    const double U = flow.velocity(), a = flow.fiber_radius();
+    gravity_ = particle.gravity_hat * (U * U / a);
+}
+
+impact::Load FlowLoad::at(double, const Eigen::Vector3d& x, const Eigen::Vector3d& v, const Eigen::Vector3d& omega) const {
+    const FlowSample f = flow_->sample(Eigen::Vector2d(x.x(), x.y()));
+    const Eigen::Vector3d u(f.velocity.x(), f.velocity.y(), 0.0);
+    const Eigen::Vector3d rel = u - v;
+    double factor = 1.0;
+    if (p_.schiller_naumann) {
+        // Schiller & Naumann (1933): f = 1 + 0.15 Re_p^0.687
+        const double re = p_.particle_reynolds_per_speed * rel.norm() / flow_->velocity();
+        factor = 1.0 + 0.15 * std::pow(re, 0.687);
+    }
+    impact::Load l;
+    l.force = p_.mass * (factor / p_.relaxation_time) * rel + p_.mass * gravity_;
+    l.torque = rotational_drag_ * (Eigen::Vector3d(0.0, 0.0, 0.5 * f.vorticity) - omega);
+    return l;
+}
+
+double spin_relaxation_time(const ParticleInFlow& p, double viscosity) {
+    const double d = 2.0 * p.radius;
+    const double inertia = p.mass * d * d / 10.0;
+    return inertia / (std::numbers::pi * viscosity * d * d * d);
+}
+
+}  // namespace fiberstick::flight
