@@ -101,6 +101,7 @@ constexpr std::string_view kKeys[] = {
     "flow.stokes_length",
     "deposit.capture",
     "deposit.max_contacts",
+    "deposit.accumulate",
     "injection.count",
     "injection.seed",
     "injection.window",
@@ -477,6 +478,13 @@ public:
         fail(key, fmt::format("{} is missing: {}, allowed {}", key, why, range.text()));
     }
 
+    bool boolean(std::string_view key, bool fallback) const {
+        const toml::node* n = find(key);
+        if (!n) return fallback;
+        if (!n->is_boolean()) fail_type(key, *n, "true or false");
+        return n->as_boolean()->get();
+    }
+
     std::optional<std::int64_t> integer(std::string_view key, const Range& range) const {
         const toml::node* n = find(key);
         if (!n) return std::nullopt;
@@ -740,6 +748,7 @@ Scene build_scene(const SceneReader& r, std::string source,
     inj.window = read_window(r, inj.window);
     s.deposit.capture = r.choice("deposit.capture", kCaptureRules, s.deposit.capture);
     s.deposit.max_contacts = r.integer("deposit.max_contacts", kCount).value_or(s.deposit.max_contacts);
+    s.deposit.accumulate = r.boolean("deposit.accumulate", s.deposit.accumulate);
 
     s.contact.normal = r.choice("contact.normal", kNormalModels, s.contact.normal);
     s.contact.rupture = r.choice("contact.rupture", kRuptureRules, s.contact.rupture);

@@ -119,6 +119,9 @@ enum class CaptureRule { contact, touch };  // the contact model decides | every
 struct DepositSpec {
     CaptureRule capture = CaptureRule::contact;
     std::int64_t max_contacts = 100;  // contacts per particle before it is counted as lost
+    // false: every particle meets the bare fiber (clean-fiber efficiencies; particles are
+    // independent and run in parallel); true: captured particles become obstacles (the deposit)
+    bool accumulate = true;
 };
 
 struct InjectionSpec {

@@ -301,10 +301,14 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
                              (scene.particle.density * scene.flow->velocity * scene.flow->velocity * sh.particle.radius);
     res.deposit = std::make_unique<Deposit>(sh.fiber.radius, sh.length, sh.particle.radius);
     Deposit& dep = *res.deposit;
+    // without accumulation the flights see an empty deposit and the captures go to `clean`
+    Deposit clean(sh.fiber.radius, sh.length, sh.particle.radius);
 
     const std::int64_t total = scene.injection.count;
-    // one thread: strictly sequential; more: speculative batches (see run.hpp)
-    const std::int64_t batch = threads == 1 ? 1 : 64 * threads;
+    // one thread: strictly sequential; more: speculative batches (see run.hpp). Without
+    // accumulation the particles are independent: large batches, nothing is ever stale.
+    const bool accumulate = scene.deposit.accumulate;
+    const std::int64_t batch = !accumulate ? 256 * threads : threads == 1 ? 1 : 64 * threads;
     std::vector<Outcome> outs;
     RunCounts& c = res.counts;
     for (std::int64_t k0 = 0; k0 < total; k0 += batch) {
@@ -373,7 +377,12 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
                 case Fate::exited: ++c.exited; break;
                 case Fate::lost: ++c.lost; break;
             }
-            if (o.deposits) {
+            if (o.deposits && !accumulate) {  // clean fiber: recorded where it rests, never an obstacle
+                o.end.deposit_id = clean.add(o.rest, sh.particle.radius, o.parent);
+                if (o.parent < 0) ++c.captured_on_fiber;
+                else ++c.captured_on_deposit;
+                c.moving_at_time_limit += o.end.moving_at_time_limit;
+            } else if (o.deposits) {
                 o.end.deposit_id = dep.add(o.rest, sh.particle.radius, o.parent);
                 added.push_back(o.end.deposit_id);
                 if (o.parent < 0) ++c.captured_on_fiber;
@@ -393,6 +402,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     res.h = wilson(c.captured, c.collided, 1.0);
     res.eta = wilson(c.captured, c.injected, scale);
     res.eta.value = res.phi.value * res.h.value;  // eta = phi h (deposition.md section 5)
+    if (!accumulate) *res.deposit = std::move(clean);
     res.timings.total = seconds(t_start, Clock::now());
     return res;
 }

@@ -10,7 +10,8 @@
 // the sequential one for any number of threads: batches of particles fly in parallel against
 // the deposit as it was at the batch start, and are committed in order; a particle whose flight
 // came within the index's reach of a deposit added earlier in its batch is recomputed
-// sequentially. So outputs are bit-identical for any thread count.
+// sequentially. So outputs are bit-identical for any thread count. With deposit.accumulate =
+// false every particle meets the bare fiber (clean-fiber efficiencies): particles are independent.
 #include "core/scene.hpp"
 #include "deposit/deposit.hpp"
 #include "flight/trajectory.hpp"

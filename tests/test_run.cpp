@@ -1,0 +1,105 @@
+// The deposition run against the checks of deposition.md section 5 that need no reference data.
+#include "core/scene.hpp"
+#include "deposit/run.hpp"
+#include "flight/efficiency.hpp"
+#include "flight/flow_field.hpp"
+#include "flight/trajectory.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+using namespace fiberstick;
+
+namespace {
+
+Scene scene(const std::vector<std::string>& overrides) {
+    return load_scene_file(std::string(FIBERSTICK_SOURCE_DIR) + "/scenes/default.toml", overrides);
+}
+
+void expect_conserved(const deposit::RunResult& r) {
+    const auto& c = r.counts;
+    EXPECT_EQ(c.injected, c.captured + c.rebounded + c.detached + c.exited + c.lost);
+    EXPECT_EQ(c.collided, c.injected - c.exited);
+    EXPECT_EQ(c.captured, c.captured_on_fiber + c.captured_on_deposit);
+    EXPECT_EQ(std::int64_t(r.particles.size()), c.injected);
+    EXPECT_NEAR(r.eta.value, r.phi.value * r.h.value, 1e-15 * r.eta.value);
+}
+
+}  // namespace
+
+// No adhesion and capture on touch: every collision captures, so h = 1 and eta = phi; on the
+// clean fiber phi is the flight's collision efficiency, which the limiting trajectories give.
+TEST(Run, CaptureOnTouchGivesEtaEqualPhi) {
+    const Scene s = scene({"injection.count=600", "particle.surface_energy=0", "fiber.surface_energy=0",
+                           "deposit.capture=\"touch\"", "deposit.accumulate=false"});
+    const deposit::RunResult r = deposit::run_deposition(s);
+    expect_conserved(r);
+    EXPECT_EQ(r.counts.captured, r.counts.collided);
+    EXPECT_EQ(r.h.value, 1.0);
+    EXPECT_EQ(r.eta.value, r.phi.value);
+    const auto flow = flight::make_flow_field(*s.flow, s.fiber->diameter);
+    const auto particle = flight::particle_in_flow(s, *flow);
+    flight::TrajectoryIntegrator fl(*flow, particle, s.solver.flight);
+    const double phi_exact = flight::limiting_trajectories(fl, *flow).phi;
+    EXPECT_GE(phi_exact, r.phi.low);
+    EXPECT_LE(phi_exact, r.phi.high);
+}
+
+// A huge adhesion parameter: every particle that touches sticks.
+TEST(Run, HugeAdhesionGivesHOne) {
+    const deposit::RunResult r = deposit::run_deposition(scene(
+        {"injection.count=300", "particle.surface_energy=2", "fiber.surface_energy=2", "flow.velocity=0.3"}));
+    expect_conserved(r);
+    EXPECT_GT(r.adhesion_parameter, 1e3);
+    EXPECT_EQ(r.counts.captured, r.counts.collided);
+}
+
+// No adhesion and an elastic contact (no dashpot, no friction): everything bounces off.
+TEST(Run, ElasticWithoutAdhesionGivesHZero) {
+    Scene s = scene({"injection.count=300", "particle.surface_energy=0", "fiber.surface_energy=0",
+                     "deposit.accumulate=false"});
+    s.contact.damping.reset();
+    s.contact.sliding.reset(), s.contact.twisting.reset(), s.contact.rolling.reset();
+    const deposit::RunResult r = deposit::run_deposition(s);
+    expect_conserved(r);
+    EXPECT_GT(r.counts.collided, 100);
+    EXPECT_EQ(r.counts.captured, 0);
+    EXPECT_EQ(r.h.value, 0.0);
+}
+
+// Clean-fiber runs are independent particles: identical for any thread count.
+TEST(Run, CleanFiberRunIsThreadInvariant) {
+    const Scene s = scene({"injection.count=400", "deposit.accumulate=false"});
+    deposit::RunControl one, four;
+    four.threads = 4;
+    const deposit::RunResult a = deposit::run_deposition(s, one), b = deposit::run_deposition(s, four);
+    expect_conserved(a);
+    ASSERT_EQ(a.impacts.size(), b.impacts.size());
+    for (std::size_t i = 0; i < a.impacts.size(); ++i) {
+        EXPECT_EQ(a.impacts[i].particle, b.impacts[i].particle);
+        EXPECT_EQ(a.impacts[i].energy.final_kinetic, b.impacts[i].energy.final_kinetic);
+        EXPECT_EQ(a.impacts[i].position.x(), b.impacts[i].position.x());
+    }
+    EXPECT_EQ(a.counts.captured, b.counts.captured);
+    EXPECT_EQ(a.deposit->size(), std::size_t(a.counts.captured));
+    EXPECT_EQ(a.timings.recomputed, 0);
+}
+
+// With accumulation a deposit forms: parents are earlier deposits or the fiber, and the run
+// with 2 threads (speculative batches) equals the sequential one.
+TEST(Run, AccumulatingRunMatchesSequentialWithThreads) {
+    const Scene s = scene({"injection.count=250"});
+    deposit::RunControl two;
+    two.threads = 2;
+    const deposit::RunResult a = deposit::run_deposition(s), b = deposit::run_deposition(s, two);
+    expect_conserved(a);
+    ASSERT_EQ(a.deposit->size(), b.deposit->size());
+    for (std::size_t i = 0; i < a.deposit->size(); ++i) {
+        const auto& p = a.deposit->at(std::int64_t(i));
+        EXPECT_EQ(p.position, b.deposit->at(std::int64_t(i)).position);
+        EXPECT_LT(p.parent, p.id);
+    }
+    EXPECT_GT(a.counts.captured_on_deposit, 0);
+}
