@@ -315,7 +315,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     y.segment<3>(V) = start.velocity / vu;
     y.segment<3>(W) = start.spin * s.tr;
     const double t_end = max_time / s.tr;
-    const double v_eps = 1e-7;  // relative motion below this (in r_p / t_r) counts as stopped
+    const double v_eps = 1e-6;  // relative motion below this (in r_p / t_r) counts as stopped
 
     QuasiStaticEnd out;
     Model model{&s, {}};
@@ -391,6 +391,10 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             const Vector3d d = m.slide_dir;
             auto g = [d](const State& ee) { return ee.vs.dot(d); };
             if (g(e0) > 0 && g(e1) <= 0) consider(Ev::stop, located(g));
+            // a slip whose direction turns as it fades may never cross zero along d: it counts
+            // as stopped once below v_eps (the modes are then chosen afresh)
+            auto slow = [v_eps](const State& ee) { return ee.vs.norm() - v_eps; };
+            if (slow(e0) > 0 && slow(e1) <= 0) consider(Ev::stop, located(slow));
         }
         if (m.roll == Res::stuck) {
             auto g = [](const State& ee) { return ee.Mrc - ee.Mr.norm(); };
@@ -399,6 +403,8 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             const Vector3d d = m.roll_dir;
             auto g = [d](const State& ee) { return ee.Om_r.dot(d); };
             if (g(e0) > 0 && g(e1) <= 0) consider(Ev::stop, located(g));
+            auto slow = [v_eps](const State& ee) { return ee.Om_r.norm() - v_eps; };
+            if (slow(e0) > 0 && slow(e1) <= 0) consider(Ev::stop, located(slow));
         }
         if (m.twist == Res::stuck) {
             auto g = [](const State& ee) { return ee.Mtc - std::abs(ee.Mt); };
