@@ -80,13 +80,15 @@ ParticleState impact_frame_touch(const Scene& s, double velocity, double angle_d
 
 namespace {
 
-constexpr int N = 23;
+constexpr int N = 26;
 using Vec = Eigen::Matrix<double, N, 1>;
 // state layout (normalised): shape variable, velocity, spin, displacement of the centre from
 // its position at touch, time, sliding spring (or slip direction), twisting angle, rolling
 // displacement (or slip direction), and the works of the normal dashpot, sliding, twisting,
 // rolling and the external load.
-enum : int { Q = 0, V = 1, W = 4, X = 7, T = 10, S = 11, PHI = 14, R = 15, ED = 18, ES = 19, ET = 20, ER = 21, EX = 22 };
+// rolling and the external load, and the path lengths of gross slip, rolling and twisting.
+enum : int { Q = 0, V = 1, W = 4, X = 7, T = 10, S = 11, PHI = 14, R = 15, ED = 18, ES = 19, ET = 20, ER = 21, EX = 22,
+             LS = 23, LR = 24, LT = 25 };
 
 enum class Spring { off, stick, slip };
 
@@ -275,6 +277,9 @@ struct FullModel {
         d[ET] = -g * e.Mt * e.Om_t;
         d[ER] = -g * e.Mr.dot(e.Om_r);
         d[EX] = g * (e.ext.force.dot(v) + e.ext.torque.dot(Om));
+        d[LS] = m.slide == Spring::slip ? g * e.vs.norm() : 0.0;
+        d[LR] = g * e.Om_r.norm();
+        d[LT] = g * std::abs(e.Om_t);
     }
     void operator()(const Vec& y, Vec& f) const {
         Eval e;
@@ -355,6 +360,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     scale[PHI] = 1.0 / std::max(P.A, 1.0);
     scale.segment<3>(R).setConstant(std::max(1.0, P.theta_c * P.R));
     scale.segment<5>(ED).setConstant(std::max(1.0, 0.5 * speed * speed));
+    scale[LS] = speed;
+    scale[LR] = scale[LT] = speed / P.rp;
     FullRun out;
     const double rtol_after = std::max(sol.rtol, sol.post_stick_rtol);
     const double atol_after = std::max(sol.atol, 1e-2 * rtol_after);
@@ -613,6 +620,9 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
         r.energy.twisting += (ye[ET] - y[ET]) * E_u;
         r.energy.rolling += (ye[ER] - y[ER]) * E_u;
         r.energy.external_work += (ye[EX] - y[EX]) * E_u;
+        r.slip_distance += (ye[LS] - y[LS]) * u.length;
+        r.roll_angle += ye[LR] - y[LR];
+        r.twist_angle += ye[LT] - y[LT];
         r.stats.full_model_time += (ye[T] - y[T]) * u.time;
         r.contact_time = ye[T] * u.time;
         r.exit.position = touch.position + u.length * ye.segment<3>(X);

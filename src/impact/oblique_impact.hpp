@@ -83,7 +83,8 @@ struct ObliqueResult {
     Eigen::Vector3d normal_at_exit = Eigen::Vector3d::UnitZ();
     double contact_time = 0.0;         // s: touch to rupture, rest or the time limit
     double max_overlap = 0.0;          // m
-    double slip_distance = 0.0;        // m: path length of the sliding slip at the contact point
+    // over the whole episode (impact and post-stick motion):
+    double slip_distance = 0.0;        // m: path length of gross slip at the contact point
     double roll_angle = 0.0;           // rad: integral of |Omega_r| dt
     double twist_angle = 0.0;          // rad: integral of |Omega_t| dt
     bool stick_certain = false;        // the normal energy fell below the rupture point's
