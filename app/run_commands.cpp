@@ -437,6 +437,8 @@ int run(const RunOptions& o) {
                     {"deposit", r.timings.deposit},
                     {"total", total_time},
                     {"recomputed", r.timings.recomputed},
+                    {"impact_full_model_steps", r.timings.full_model_steps},
+                    {"impact_reduced_model_steps", r.timings.reduced_model_steps},
                     {"particles_per_second", rate}};
     j["interrupted"] = r.interrupted;
     j["failure"] = r.failure.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.failure);

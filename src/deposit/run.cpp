@@ -84,6 +84,7 @@ struct Outcome {
     std::int64_t corrected_contacts = 0;
     double max_correction = 0.0;
     double flight_s = 0.0, impact_s = 0.0;
+    std::int64_t full_steps = 0, reduced_steps = 0;
     std::exception_ptr error;
 };
 
@@ -110,7 +111,8 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
     double spin_time = 0.0;
     bool was_detached = false;
     RecordingIndex index(dep);
-    flight.set_obstacles(&index);
+    // clean-fiber runs never have obstacles: the flight stays 2-D (and cheaper)
+    flight.set_obstacles(scene.deposit.accumulate ? &index : nullptr);
     struct Keep {  // hand the queries to the outcome however the history ends
         RecordingIndex& i;
         Outcome& o;
@@ -190,6 +192,7 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         const impact::ObliqueResult r =
             impact::resolve_oblique_impact(setup, target, touch, &load, scene.solver.contact, blockers);
         out.impact_s += seconds(t1, Clock::now());
+        out.full_steps += r.stats.full_steps, out.reduced_steps += r.stats.reduced_steps;
         ev.outcome = r.outcome;
         ev.energy = r.energy;
         if (r.outcome == impact::ObliqueOutcome::rebound) {
@@ -364,6 +367,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             }
             res.timings.flight += o.flight_s;
             res.timings.impact += o.impact_s;
+            res.timings.full_model_steps += o.full_steps, res.timings.reduced_model_steps += o.reduced_steps;
             ++c.injected;
             if (o.end.contacts > 0) ++c.collided;
             c.impacts += std::int64_t(o.impacts.size());

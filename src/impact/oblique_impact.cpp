@@ -456,7 +456,22 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                 if (const auto qe = equilibrium_q<Law>(fn_load)) {
                     const double osc = 0.5 * e1.p * e1.p + Law::energy(yb[Q]) - Law::energy(*qe) +
                                        fn_load * (Law::overlap(yb[Q]) - Law::overlap(*qe));
-                    if (osc < sol.quasi_static_tolerance || yb[T] - t_turn > sol.full_model_time) {
+                    // Or held: after a certain stick, every spring stuck with its trial force below a
+                    // quarter of the smallest limit the contact can reach (F_ne >= -F_C, a >= a_rupture),
+                    // so the remaining oscillation cannot make anything slip; its energy is booked.
+                    bool held = out.stick_certain && adhesive;
+                    if (held) {
+                        const double qr2 = q_rupture * q_rupture, a_min = P.A * qr2;
+                        const double flim_min = P.mu * P.pull_off;
+                        const Modes& md = mdl.m;
+                        if (md.slide == Spring::slip || md.twist == Spring::slip || md.roll == Spring::slip) held = false;
+                        if (md.slide == Spring::stick && e1.u_s.norm() > 0.25 * flim_min) held = false;
+                        if (md.twist == Spring::stick && std::abs(e1.u_t) > 0.25 * P.twist_factor * a_min * flim_min) held = false;
+                        if (md.roll == Spring::stick &&
+                            e1.u_r.norm() > 0.25 * 4.0 * P.pull_off * qr2 * q_rupture * P.theta_c * P.R)
+                            held = false;
+                    }
+                    if (held || osc < sol.quasi_static_tolerance || yb[T] - t_turn > sol.full_model_time) {
                         out.end = FullRun::End::quasi_static;
                         out.y = yb;
                         out.stick_certain = true;
