@@ -437,6 +437,7 @@ int run(const RunOptions& o) {
                     {"deposit", r.timings.deposit},
                     {"total", total_time},
                     {"recomputed", r.timings.recomputed},
+                    {"deposit_queries", r.timings.deposit_queries},
                     {"impact_full_model_steps", r.timings.full_model_steps},
                     {"impact_reduced_model_steps", r.timings.reduced_model_steps},
                     {"particles_per_second", rate}};
@@ -498,9 +499,10 @@ int run(const RunOptions& o) {
                    100 * stats.deposit_capture_fraction);
     fmt::format_to(out, "pattern: {}\n  rule: {}\n", deposit::to_string(pattern), deposit::pattern_rule());
     fmt::format_to(out,
-                   "time: {:.3g} s wall for the run ({:.4g} particles/s; CPU: flight {:.3g} s, impacts {:.3g} s, deposit "
-                   "{:.3g} s; {} particles re-flown), {:.3g} s in all\n",
-                   total_time, rate, r.timings.flight, r.timings.impact, r.timings.deposit, r.timings.recomputed, wall);
+                   "time: {:.3g} s wall for the run ({:.4g} particles/s; CPU: flight {:.3g} s (of which deposit index "
+                   "queries {:.3g} s), impacts {:.3g} s, deposit commits {:.3g} s; {} particles re-flown), {:.3g} s in all\n",
+                   total_time, rate, r.timings.flight, r.timings.deposit_queries, r.timings.impact, r.timings.deposit,
+                   r.timings.recomputed, wall);
     fmt::format_to(out, "wrote in {}:", o.out);
     for (const auto& f : files) fmt::format_to(out, " {}", f.first);
     text += "\n";

@@ -60,9 +60,12 @@ class RecordingIndex final : public flight::ObstacleIndex {
 public:
     explicit RecordingIndex(const Deposit& d) : dep_(&d) {}
     void near(const Vector3d& point, double reach, std::vector<flight::SphereObstacle>& out) const override {
+        const auto t0 = Clock::now();
         queries.push_back({point, reach});
         dep_->near(point, reach, out);
+        seconds_ += std::chrono::duration<double>(Clock::now() - t0).count();
     }
+    double seconds() const { return seconds_; }
     struct Query {
         Vector3d point;
         double reach;
@@ -71,6 +74,7 @@ public:
 
 private:
     const Deposit* dep_;
+    mutable double seconds_ = 0.0;
 };
 
 // Everything a particle's history produced, to be committed in order.
@@ -85,6 +89,7 @@ struct Outcome {
     double max_correction = 0.0;
     double flight_s = 0.0, impact_s = 0.0;
     std::int64_t full_steps = 0, reduced_steps = 0;
+    double query_s = 0.0;  // inside flight_s: the deposit index's queries
     std::exception_ptr error;
 };
 
@@ -116,7 +121,10 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
     struct Keep {  // hand the queries to the outcome however the history ends
         RecordingIndex& i;
         Outcome& o;
-        ~Keep() { o.queries = std::move(i.queries); }
+        ~Keep() {
+            o.queries = std::move(i.queries);
+            o.query_s = i.seconds();
+        }
     } keep{index, out};
     const flight::FlowLoad load(*sh.flow, sh.particle, scene.flow->viscosity);
     for (;;) {
@@ -367,6 +375,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             }
             res.timings.flight += o.flight_s;
             res.timings.impact += o.impact_s;
+            res.timings.deposit_queries += o.query_s;
             res.timings.full_model_steps += o.full_steps, res.timings.reduced_model_steps += o.reduced_steps;
             ++c.injected;
             if (o.end.contacts > 0) ++c.collided;

@@ -75,7 +75,10 @@ struct Interval {
 };
 
 struct RunTimings {
-    double flight = 0.0, impact = 0.0, deposit = 0.0, total = 0.0;  // seconds of CPU (summed over threads) / wall
+    // seconds of CPU summed over threads (flight includes deposit_queries; deposit = committing,
+    // with the re-flights of stale speculative particles), and wall time of the run (total)
+    double flight = 0.0, impact = 0.0, deposit = 0.0, total = 0.0;
+    double deposit_queries = 0.0;
     std::int64_t recomputed = 0;   // particles re-flown because a batch neighbour's deposit was near their path
     std::int64_t full_model_steps = 0, reduced_model_steps = 0;  // of the impact engine, over all impacts
 };
