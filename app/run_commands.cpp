@@ -442,7 +442,8 @@ int run(const RunOptions& o) {
                     {"impact_reduced_model_steps", r.timings.reduced_model_steps},
                     {"particles_per_second", rate}};
     j["interrupted"] = r.interrupted;
-    j["failure"] = r.failure.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.failure);
+    j["failure"] = r.failure.empty() || r.inlet_reached ? nlohmann::json(nullptr) : nlohmann::json(r.failure);
+    j["stopped"] = r.inlet_reached ? nlohmann::json(r.failure) : nlohmann::json(nullptr);
     j["flight_method"] = r.flight_method;
     j["window"] = r.window;
     j["fiber_radius"] = r.deposit->fiber_radius();
@@ -466,7 +467,9 @@ int run(const RunOptions& o) {
     const double um = 1e6;
     std::string text;
     auto out = std::back_inserter(text);
-    if (!r.failure.empty())
+    if (r.inlet_reached)
+        fmt::format_to(out, "STOPPED: {}\n", r.failure);
+    else if (!r.failure.empty())
         fmt::format_to(out, "STOPPED by a numerical failure: the outputs cover the {} of {} particles before it\n", c.injected,
                        scene.injection.count);
     else if (r.interrupted)
@@ -507,8 +510,9 @@ int run(const RunOptions& o) {
     for (const auto& f : files) fmt::format_to(out, " {}", f.first);
     text += "\n";
     std::cout << text << std::flush;
-    if (!r.failure.empty()) throw NumericalError(r.failure + " (the outputs cover the particles before it)");
-    return r.interrupted ? kInterruptedExitCode : 0;
+    if (!r.failure.empty() && !r.inlet_reached)
+        throw NumericalError(r.failure + " (the outputs cover the particles before it)");
+    return r.interrupted && !r.inlet_reached ? kInterruptedExitCode : 0;
 }
 
 // ---- fiberstick sweep ---------------------------------------------------------------------------
@@ -583,8 +587,8 @@ int sweep(const SweepOptions& o) {
                     control.threads = 1;
                     control.stop = &g_stop;
                     const deposit::RunResult r = deposit::run_deposition(scenes[i], control);
-                    if (!r.failure.empty()) throw NumericalError(r.failure);
-                    if (!r.interrupted) {
+                    if (!r.failure.empty() && !r.inlet_reached) throw NumericalError(r.failure);
+                    if (!r.interrupted || r.inlet_reached) {
                         SweepRow row;
                         row.counts = r.counts;
                         row.eta = r.eta;

@@ -515,7 +515,13 @@ TEST(ObliqueImpact, ParameterSweepDefaultTolerances) {
         // tolerance would be a bookkeeping bug, not integration error).
         ContactSolverSpec tighter = run.k.sol;
         tighter.post_stick_rtol = 0.1 * tighter.post_stick_rtol;
-        const ObliqueResult r2 = resolve_oblique_impact(run.k.c, run.k.target, run.in, nullptr, tighter);
+        ObliqueResult r2;
+        try {
+            r2 = resolve_oblique_impact(run.k.c, run.k.target, run.in, nullptr, tighter);
+        } catch (const std::exception& ex) {
+            ADD_FAILURE() << run.tag << " at post_stick_rtol 1e-7: " << ex.what();
+            continue;
+        }
         ++rerun;
         worst_rerun = std::max(worst_rerun, relative_residual(r2));
         EXPECT_LE(relative_residual(r2), 1e-6) << run.tag << " at post_stick_rtol 1e-7: " << describe(r2);

@@ -87,6 +87,7 @@ struct Outcome {
     std::vector<RecordingIndex::Query> queries;  // the flight's index queries, for the batch validity check
     std::int64_t corrected_contacts = 0;
     double max_correction = 0.0;
+    bool inlet_blocked = false;  // the start position lies inside the deposit
     double flight_s = 0.0, impact_s = 0.0;
     std::int64_t full_steps = 0, reduced_steps = 0;
     double query_s = 0.0;  // inside flight_s: the deposit index's queries
@@ -112,6 +113,17 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
     const double psi = U * sh.window * (2.0 * flight::counter_uniform(seed, std::uint64_t(k)) - 1.0);
     const double z = sh.length * flight::counter_uniform(seed ^ 0x9e3779b97f4a7c15ULL, std::uint64_t(k));
     flight::FlightState state = flight::inlet_state(*sh.flow, psi, z);
+    {
+        // the deposit has grown out to the inlet: this particle would start inside it
+        std::vector<flight::SphereObstacle> at_inlet;
+        dep.near(state.position, sh.particle.radius, at_inlet);  // (recorded below with the flight's queries)
+        out.queries.push_back({state.position, sh.particle.radius});
+        for (const auto& o : at_inlet)
+            if ((state.position - o.center).norm() < o.radius + sh.particle.radius) {
+                out.inlet_blocked = true;
+                return;
+            }
+    }
     Vector3d spin = Vector3d::Zero();
     double spin_time = 0.0;
     bool was_detached = false;
@@ -122,7 +134,7 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         RecordingIndex& i;
         Outcome& o;
         ~Keep() {
-            o.queries = std::move(i.queries);
+            o.queries.insert(o.queries.end(), i.queries.begin(), i.queries.end());
             o.query_s = i.seconds();
         }
     } keep{index, out};
@@ -188,7 +200,7 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         {
             std::vector<flight::SphereObstacle> near;
             const double reach = on_deposit ? 2.0 * (fr.obstacle.radius + sh.particle.radius) : sh.fiber.radius + 2.0 * sh.particle.radius;
-            dep.near(touch.position, reach, near);
+            index.near(touch.position, reach, near);  // recorded: blockers count for the batch check
             for (const auto& o : near) {
                 if (on_deposit && o.id == fr.obstacle.id) continue;
                 impact::TargetGeometry b;
@@ -362,6 +374,15 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
                 } catch (...) {
                     o.error = std::current_exception();
                 }
+            }
+            if (o.inlet_blocked) {
+                res.failure = fmt::format(
+                    "the deposit has grown out to the flow's inlet: particle {} would start inside deposit "
+                    "particles (the deposit's height reaches the cell boundary); the run stops here with the "
+                    "particles before it (use fewer particles, a longer fiber.length or a lower flow.solidity)", k);
+                res.inlet_reached = true;
+                res.interrupted = true;
+                break;
             }
             if (o.error) {
                 // stop here: the result covers the particles before this one, the failure is reported

@@ -65,7 +65,7 @@ struct RunCounts {
     std::int64_t injected = 0, collided = 0, captured = 0, captured_on_fiber = 0, captured_on_deposit = 0;
     std::int64_t rebounded = 0, detached = 0, exited = 0, lost = 0;
     std::int64_t impacts = 0, dislodging_hits = 0, moving_at_time_limit = 0;
-    // contacts the flight found past the touching distance, moved back onto it (and the largest move, m)
+    // contacts the flight found past the touching distance, moved back onto it (count, largest move, m)
     std::int64_t corrected_contacts = 0;
     double max_contact_correction = 0.0;
 };
@@ -95,6 +95,7 @@ struct RunResult {
     RunTimings timings;
     bool interrupted = false;             // stopped early: counts cover the particles finished
     std::string failure;                  // non-empty: a numerical failure stopped the run (particle, state)
+    bool inlet_reached = false;           // the run stopped because the deposit grew out to the inlet
     std::string flight_method;            // "cvode_adams" | "cvode_bdf"
 };
 

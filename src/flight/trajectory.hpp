@@ -76,7 +76,7 @@ public:
     // integrated in 3-D, steps are kept short enough that no obstacle is passed between two
     // queries of the index, and up to kObstacleSlots nearest spheres are watched at a time.
     void set_obstacles(const ObstacleIndex* index);
-    static constexpr int kObstacleSlots = 8;
+    static constexpr int kObstacleSlots = 16;
 
 private:
     struct Impl;

@@ -128,6 +128,7 @@ struct Eval {
     Vector3d u_s, u_r;
     double u_t;
     double rate_s = 0.0, rate_t = 0.0, rate_r = 0.0;
+    double rate_s_scale = 0.0, rate_t_scale = 0.0, rate_r_scale = 0.0;  // magnitudes of their terms
     Vector3d Fs, Mr;
     double Mt;
     Vector3d acc, alpha_dot;  // dv/dt, dOmega/dt
@@ -163,10 +164,13 @@ struct FullModel {
         const double p_n = e.p;
         const double q = e.q, q2 = q * q;
         const double a = p.A * q2;
-        e.eta = p.alpha * lp.c;
-        const double deta = p.alpha * ls.dc * p_n;  // d eta / ds
+        // eta_T = eta_N (contact.md section 4) with adhesion. Without it (Hertz) the tangential
+        // dashpot is off (choice): eta_T ~ sqrt(a) against k_T ~ a and a limit mu F ~ a^3 makes the
+        // slider's reset rule degenerate near touch (the reset spring then reverses the force).
+        const double alpha_t = p.pull_off > 0.0 ? p.alpha : 0.0;
+        e.eta = alpha_t * lp.c;
+        const double deta = alpha_t * ls.dc * p_n;  // d eta / ds
         e.k_T = p.kappa * q2;
-        const double dk_T = 2.0 * p.kappa * q * p_n;
         // Marshall (2009) eq. 43: |F_s| <= mu |F_ne + 2 F_C|
         const double fl = lp.F + 2.0 * p.pull_off;
         e.Flim = p.mu * std::abs(fl);
@@ -179,9 +183,17 @@ struct FullModel {
         // forces and torques from the current modes
         const double fn = lp.F + p.alpha * lp.c * p_n;  // normal: elastic-adhesive + dashpot
         e.Fs.setZero(), e.Mr.setZero(), e.Mt = 0.0;
-        const Vector3d xi = y.template segment<3>(S);
+        // in slip mode the spring slots hold the slip direction; only its direction is used, so
+        // a drift of its length (not held by the integrator) is harmless
+        const Vector3d xi_raw = y.template segment<3>(S);
+        const Vector3d xi = m.slide == Spring::slip ? Vector3d(xi_raw.normalized()) : xi_raw;
+        // Springs in incremental form (choice): the slots hold the elastic force (moment) itself,
+        // integrated as d f = k_T dxi (Mindlin & Deresiewicz 1953; as in DEM codes' history), so
+        // the stiffness's growth with a does not load a stretched spring, and the slider's
+        // reset f = F_lim u - eta v_s keeps the trial force at the limit without the reset
+        // spring turning the force round while the dashpot dominates (fast impacts).
         if (m.slide == Spring::stick) {
-            e.u_s = e.k_T * xi + e.eta * e.vs;
+            e.u_s = xi + e.eta * e.vs;
             e.Fs = -e.u_s;
         } else if (m.slide == Spring::slip) {
             e.u_s = e.Flim * xi;  // xi holds the unit slip direction
@@ -190,7 +202,7 @@ struct FullModel {
         e.k_Q = 0.5 * e.k_T * a * a, e.eta_Q = 0.5 * e.eta * a * a;
         e.Mtc = p.twist_factor * a * e.Flim;
         if (m.twist == Spring::stick) {
-            e.u_t = e.k_Q * y[PHI] + e.eta_Q * e.Om_t;
+            e.u_t = y[PHI] + e.eta_Q * e.Om_t;
             e.Mt = -e.u_t;
         } else if (m.twist == Spring::slip) {
             e.u_t = m.twist_sign * e.Mtc;
@@ -200,9 +212,10 @@ struct FullModel {
         e.k_R = 4.0 * p.pull_off * q2 * q;
         e.eta_R = p.alpha_roll * std::sqrt(p.I * e.k_R * p.R);
         e.Mrc = e.k_R * p.theta_c * p.R;
-        const Vector3d xr = y.template segment<3>(R);
+        const Vector3d xr_raw = y.template segment<3>(R);
+        const Vector3d xr = m.roll == Spring::slip ? Vector3d(xr_raw.normalized()) : xr_raw;
         if (m.roll == Spring::stick) {
-            e.u_r = e.k_R * xr + e.eta_R * e.Om_r;
+            e.u_r = xr + e.eta_R * e.Om_r;
             e.Mr = -e.u_r;
         } else if (m.roll == Spring::slip) {
             e.u_r = e.Mrc * xr;
@@ -224,9 +237,9 @@ struct FullModel {
             const Vector3d vs_dot = e.acc - (e.acc.dot(n) + v.dot(e.ndot)) * n - v.dot(n) * e.ndot -
                                     p.rp * (e.alpha_dot.cross(n) + Om.cross(e.ndot));
             if (m.slide == Spring::slip) {
-                const Vector3d xi_eff = (e.u_s - e.eta * e.vs) / std::max(e.k_T, 1e-300);
-                const Vector3d du = dk_T * xi_eff + e.g * (e.k_T * e.vs + e.eta * vs_dot) + deta * e.vs;
+                const Vector3d du = e.g * (e.k_T * e.vs + e.eta * vs_dot) + deta * e.vs;
                 e.rate_s = xi.dot(du) - dFlim;
+                e.rate_s_scale = std::abs(xi.dot(du)) + std::abs(dFlim);
                 if (f) {
                     // Fix (test_oblique_impact, curved targets): du holds the normal part
                     // eta dvs/ds . n = -g eta vs . ndot of the turning tangent plane, while the
@@ -234,25 +247,24 @@ struct FullModel {
                     // out of the tangent plane (F_s gained a normal component doing unbooked
                     // work). Only the in-plane part of du turns the slip direction.
                     const Vector3d perp = du - xi.dot(du) * xi - n.dot(du) * n;
-                    f->template segment<3>(S) = perp / std::max(e.Flim, 1e-300) - e.g * xi.dot(e.ndot) * n;
+                    f->template segment<3>(S) = perp / std::max(e.Flim, 1e-8 * p.mu) - e.g * xi.dot(e.ndot) * n;
                 }
             }
             const double Omt_dot = e.alpha_dot.dot(n) + Om.dot(e.ndot);
             if (m.twist == Spring::slip) {
-                const double dk_Q = 3.0 * p.kappa * p.A * p.A * q2 * q2 * q * p_n;
                 const double deta_Q = 0.5 * p.A * p.A * (deta * q2 * q2 + 4.0 * e.eta * q2 * q * p_n);
-                const double phi_eff = (e.u_t - e.eta_Q * e.Om_t) / std::max(e.k_Q, 1e-300);
-                const double du = dk_Q * phi_eff + e.g * (e.k_Q * e.Om_t + e.eta_Q * Omt_dot) + deta_Q * e.Om_t;
+                const double du = e.g * (e.k_Q * e.Om_t + e.eta_Q * Omt_dot) + deta_Q * e.Om_t;
                 const double dMtc = p.twist_factor * (2.0 * p.A * q * p_n * e.Flim + a * dFlim);
                 e.rate_t = m.twist_sign * du - dMtc;
+                e.rate_t_scale = std::abs(du) + std::abs(dMtc);
             }
             if (m.roll == Spring::slip) {
                 const double dk_R = 12.0 * p.pull_off * q2 * p_n;
                 const double deta_R = e.k_R > 0 ? 0.75 * e.eta_R * 2.0 * p_n / q : 0.0;
                 const Vector3d Omr_dot = e.alpha_dot - Omt_dot * n - e.Om_t * e.ndot;
-                const Vector3d xr_eff = (e.u_r - e.eta_R * e.Om_r) / std::max(e.k_R, 1e-300);
-                const Vector3d du = dk_R * xr_eff + e.g * (e.k_R * p.R * e.Om_r + e.eta_R * Omr_dot) + deta_R * e.Om_r;
+                const Vector3d du = e.g * (e.k_R * p.R * e.Om_r + e.eta_R * Omr_dot) + deta_R * e.Om_r;
                 e.rate_r = xr.dot(du) - dk_R * p.theta_c * p.R;
+                e.rate_r_scale = std::abs(xr.dot(du)) + std::abs(dk_R * p.theta_c * p.R);
                 if (f) {
                     const Vector3d perp = du - xr.dot(du) * xr - n.dot(du) * n;  // in-plane only, as for sliding
                     f->template segment<3>(R) = perp / std::max(e.Mrc, 1e-300) - e.g * xr.dot(e.ndot) * n;
@@ -267,10 +279,10 @@ struct FullModel {
         d.template segment<3>(W) = g * e.alpha_dot;
         d.template segment<3>(X) = g * v;
         d[T] = g;
-        if (m.slide == Spring::stick) d.template segment<3>(S) = g * (e.vs - xi.dot(e.ndot) * n);
+        if (m.slide == Spring::stick) d.template segment<3>(S) = g * (e.k_T * e.vs - xi.dot(e.ndot) * n);
         else if (m.slide == Spring::off) d.template segment<3>(S).setZero();
-        d[PHI] = m.twist == Spring::stick ? g * e.Om_t : 0.0;
-        if (m.roll == Spring::stick) d.template segment<3>(R) = g * (p.R * e.Om_r - xr.dot(e.ndot) * n);
+        d[PHI] = m.twist == Spring::stick ? g * e.k_Q * e.Om_t : 0.0;
+        if (m.roll == Spring::stick) d.template segment<3>(R) = g * (e.k_R * p.R * e.Om_r - xr.dot(e.ndot) * n);
         else if (m.roll == Spring::off) d.template segment<3>(R).setZero();
         d[ED] = g * p.alpha * lp.c * p_n * p_n;
         d[ES] = -g * e.Fs.dot(e.vs);
@@ -345,6 +357,15 @@ struct FullRun {
 template <class Law>
 FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& sol, double q_rupture,
                  double d_stick, bool watch_turn) {
+    // Hertz: the friction limits vanish with the normal force at touch and at separation, where
+    // the stick-slip description degenerates (a limit ~q^6 against spring and dashpot forces
+    // ~q^2); the tangential springs engage once F_ne exceeds 1e-6 of the impact force scale
+    // and disengage below it (the friction impulse left out is < 1e-10 mu m v).
+    const bool hertz = P.pull_off == 0.0;
+    const double q_engage = hertz ? std::pow(1e-6, 1.0 / 6.0) : 0.0;
+    const Modes wanted = modes;
+    bool engaged = !hertz || y0[Q] > q_engage;
+    if (!engaged) modes.slide = modes.twist = modes.roll = Spring::off;
     FullModel<Law> model{&P, modes};
     choose_initial_modes(model, y0);
     const double speed = std::max({1e-3, y0.template segment<3>(V).norm(), P.rp * y0.template segment<3>(W).norm()});
@@ -357,8 +378,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     scale.segment<3>(V).setConstant(speed);
     scale.segment<3>(W).setConstant(speed / P.rp);
     scale.segment<3>(X).setConstant(speed);
-    scale[PHI] = 1.0 / std::max(P.A, 1.0);
-    scale.segment<3>(R).setConstant(std::max(1.0, P.theta_c * P.R));
+    scale[PHI] = std::max(1.0, P.A);                                       // moment ~ a F
+    scale.segment<3>(R).setConstant(std::max(1.0, 4.0 * P.pull_off * P.theta_c * P.R));  // ~ M_r,crit
     scale.segment<5>(ED).setConstant(std::max(1.0, 0.5 * speed * speed));
     scale[LS] = speed;
     scale[LR] = scale[LT] = speed / P.rp;
@@ -393,7 +414,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         out.max_q = std::max(out.max_q, yb[Q]);
 
         // Candidate events in this step; the earliest wins.
-        enum class Ev { none, rupture, turn, slide_slip, slide_stick, twist_slip, twist_stick, roll_slip, roll_stick, stick };
+        enum class Ev { none, rupture, turn, slide_slip, slide_stick, twist_slip, twist_stick, roll_slip, roll_stick, stick,
+                        engage, disengage };
         Ev ev = Ev::none;
         double s_ev = ode.s();
         Vec y_ev = yb;
@@ -425,25 +447,33 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             // g(e1) < 0 now switches at the step's start (locate_fn returns the start). (Not
             // merely g(e0) == 0: a re-stick leaves g = 0 too, and must not flip back at once.)
             const bool from_zero = e0.Flim == 0.0 && e0.u_s.norm() == 0.0;
-            if ((g(e0) > 0 && g(e1) <= 0) || (from_zero && g(e1) < 0))
-                consider(Ev::slide_slip, ode.locate_fn(fn(g)));
-        } else if (m.slide == Spring::slip && e0.rate_s > 0 && e1.rate_s <= 0) {
-            consider(Ev::slide_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_s; })));
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::slide_slip, ode.locate_fn(fn(g)));
+            else if (from_zero && g(e1) < 0) consider(Ev::slide_slip, ode.locate_fn(fn(g)));
+        } else if (m.slide == Spring::slip && e1.rate_s <= 0) {
+            // (only a downward crossing re-sticks: a slip entered with its loading rate already
+            // below the limit's, as when the dashpot dominates a fast slip, goes on slipping, which
+            // is what a time-stepped slider does step after step)
+            if (e0.rate_s > 0) consider(Ev::slide_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_s; })));
+
         }
         if (m.twist == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Mtc - std::abs(ee.u_t); };
             const bool from_zero = e0.Mtc == 0.0 && e0.u_t == 0.0;  // as for sliding (Hertz touch)
-            if ((g(e0) > 0 && g(e1) <= 0) || (from_zero && g(e1) < 0))
-                consider(Ev::twist_slip, ode.locate_fn(fn(g)));
-        } else if (m.twist == Spring::slip && e0.rate_t > 0 && e1.rate_t <= 0) {
-            consider(Ev::twist_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_t; })));
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::twist_slip, ode.locate_fn(fn(g)));
+            else if (from_zero && g(e1) < 0) consider(Ev::twist_slip, ode.locate_fn(fn(g)));
+        } else if (m.twist == Spring::slip && e1.rate_t <= 0) {
+            if (e0.rate_t > 0) consider(Ev::twist_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_t; })));
+
         }
         if (m.roll == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Mrc - ee.u_r.norm(); };
             if (g(e0) > 0 && g(e1) <= 0) consider(Ev::roll_slip, ode.locate_fn(fn(g)));
-        } else if (m.roll == Spring::slip && e0.rate_r > 0 && e1.rate_r <= 0) {
-            consider(Ev::roll_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_r; })));
+        } else if (m.roll == Spring::slip && e1.rate_r <= 0) {
+            if (e0.rate_r > 0) consider(Ev::roll_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_r; })));
+
         }
+        if (hertz && !engaged && ya[Q] < q_engage && yb[Q] >= q_engage) consider(Ev::engage, ode.locate(Q, q_engage));
+        if (hertz && engaged && ya[Q] > q_engage && yb[Q] <= q_engage) consider(Ev::disengage, ode.locate(Q, q_engage));
         if (adhesive && !out.stick_certain && ya[ED] < d_stick && yb[ED] >= d_stick)
             consider(Ev::stick, ode.locate(ED, d_stick));
 
@@ -499,6 +529,16 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         mdl.evaluate(y, e, nullptr);
         switch (ev) {
             case Ev::turn: turned = true, t_turn = y[T]; break;
+            case Ev::engage:
+                engaged = true;
+                mdl.m = wanted;
+                y.template segment<3>(S).setZero(), y[PHI] = 0.0, y.template segment<3>(R).setZero();
+                choose_initial_modes(mdl, y);
+                break;
+            case Ev::disengage:
+                engaged = false;
+                mdl.m.slide = mdl.m.twist = mdl.m.roll = Spring::off;
+                break;
             case Ev::stick:
                 out.stick_certain = true;
                 ode.set_tolerances(rtol_after, atol_after);
@@ -510,18 +550,18 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             case Ev::slide_stick:
                 // reset so the force sits exactly at the limit (contact.md section 4)
                 mdl.m.slide = Spring::stick;
-                y.template segment<3>(S) = (e.u_s - e.eta * e.vs) / e.k_T; break;
+                y.template segment<3>(S) = e.u_s - e.eta * e.vs; break;
             case Ev::twist_slip:
                 mdl.m.twist = Spring::slip;
                 mdl.m.twist_sign = (e.u_t != 0 ? e.u_t : e1.u_t) >= 0 ? 1.0 : -1.0; break;  // (Hertz touch: as above)
-            case Ev::twist_stick: mdl.m.twist = Spring::stick, y[PHI] = (e.u_t - e.eta_Q * e.Om_t) / e.k_Q; break;
+            case Ev::twist_stick: mdl.m.twist = Spring::stick, y[PHI] = e.u_t - e.eta_Q * e.Om_t; break;
             case Ev::roll_slip: mdl.m.roll = Spring::slip, y.template segment<3>(R) = e.u_r.normalized(); break;
             case Ev::roll_stick:
                 mdl.m.roll = Spring::stick;
-                y.template segment<3>(R) = (e.u_r - e.eta_R * e.Om_r) / e.k_R; break;
+                y.template segment<3>(R) = e.u_r - e.eta_R * e.Om_r; break;
             default: break;
         }
-        if (ev != Ev::turn && ev != Ev::stick) ++out.slip_events;
+        if (ev != Ev::turn && ev != Ev::stick && ev != Ev::engage && ev != Ev::disengage) ++out.slip_events;
         if (out.slip_events > 100000) fail("more than 100000 stick-slip switches (chattering)", y, P);
         out.max_q = std::max(out.max_q, y[Q]);
         ode.restart(s_ev, y, ode.next_step());
@@ -671,7 +711,9 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
         r.exit = qs.state;
         r.normal_at_exit = outward_normal(target, r.exit.position);
         const auto qe = equilibrium_q<Law>(-qs.normal_force / P.Fu);
-        const double q_end = qe ? *qe : ye[Q];
+        // Hertz: a lost equilibrium (F_N < 0) is the separation itself (delta = 0)
+        const bool hertz_off = P.pull_off == 0.0 && qs.kind == QuasiStaticEnd::Kind::detached;
+        const double q_end = hertz_off ? 0.0 : qe ? *qe : ye[Q];
         // left out by the reduced model: the oscillation removed at the switch (kinetic and
         // normal energy above the equilibrium) and the change of the equilibrium's energy
         r.energy.quasi_static += ke_full - ke_red + (Law::energy(ye[Q]) - Law::energy(q_end)) * E_u + qs.projection_loss;
@@ -680,6 +722,10 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
             r.energy.stored_in_contact = (Law::energy(q_end) - geo.energy_start) * E_u;
             if (qs.kind == QuasiStaticEnd::Kind::time_limit) r.outcome = ObliqueOutcome::moving;
             else classify_rest(r, c);
+            break;
+        }
+        if (hertz_off) {
+            r.outcome = ObliqueOutcome::detached;
             break;
         }
         // back to the full model from the loss of equilibrium (springs restart relaxed)

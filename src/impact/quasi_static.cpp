@@ -234,15 +234,20 @@ void choose_modes(Model& model, Vec& y, const ContactSetup& c, double v_eps, dou
     Modes& m = model.m;
     model.evaluate(y, e);
     const bool has_slide = c.sliding.has_value(), has_roll = c.rolling && s.adhesive, has_twist = c.twisting.has_value();
-    m.slide = !has_slide ? Res::off : e.vs.norm() <= v_eps ? Res::stuck : Res::slipping;
-    m.roll = !has_roll ? Res::off : e.Om_r.norm() <= v_eps ? Res::stuck : Res::slipping;
-    m.twist = !has_twist ? Res::off : std::abs(e.Om_t) <= v_eps ? Res::stuck : Res::slipping;
+    // stopped: below twice the slow-slip event's threshold (that event lands on v_eps itself)
+    const double stopped = 2.0 * v_eps;
+    m.slide = !has_slide ? Res::off : e.vs.norm() <= stopped ? Res::stuck : Res::slipping;
+    m.roll = !has_roll ? Res::off : e.Om_r.norm() <= stopped ? Res::stuck : Res::slipping;
+    m.twist = !has_twist ? Res::off : std::abs(e.Om_t) <= stopped ? Res::stuck : Res::slipping;
     if (m.slide == Res::slipping) m.slide_dir = e.vs.normalized();
     if (m.roll == Res::slipping) m.roll_dir = e.Om_r.normalized();
     if (m.twist == Res::slipping) m.twist_sign = e.Om_t > 0 ? 1.0 : -1.0;
+    // relative motions that have stopped are set to zero below, also when their resistance
+    // then slips (it starts from rest, so a fading slip is not re-entered at v_eps)
+    const bool stop_s = m.slide == Res::stuck, stop_r = m.roll == Res::stuck, stop_t = m.twist == Res::stuck;
     for (int iter = 0; iter < 8; ++iter) {
         model.evaluate(y, e);
-        double worst = 1.0 + 1e-12;
+        double worst = 1.0 + 1e-6;  // a reaction within 1e-6 of its limit is held (no stick-slip chatter at the threshold)
         int which = -1;
         auto check = [&](Res r, double value, double limit, int id) {
             if (r != Res::stuck) return;
@@ -263,11 +268,11 @@ void choose_modes(Model& model, Vec& y, const ContactSetup& c, double v_eps, dou
     const Vector3d n = e.n;
     Vector3d v = y.segment<3>(V), Om = y.segment<3>(W);
     v -= v.dot(n) * n;
-    if (m.twist == Res::stuck) Om -= Om.dot(n) * n;
-    if (m.roll == Res::stuck) Om = Om.dot(n) * n;
-    if (m.slide == Res::stuck) {
+    if (stop_t) Om -= Om.dot(n) * n;
+    if (stop_r) Om = Om.dot(n) * n;
+    if (stop_s) {
         const Vector3d vs = v - Om.cross(n);
-        if (m.roll == Res::stuck) {
+        if (stop_r) {
             v -= vs;  // no rolling and no slip: no tangential motion
         } else {
             const Vector3d J = -vs / (1.0 + 1.0 / s.I);  // impulse at the contact point
@@ -324,6 +329,14 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     const double rtol = std::max(sol.rtol, sol.post_stick_rtol);
     numerics::Dopri5Settings set{rtol, std::max(sol.atol, 1e-2 * rtol), sol.max_steps, 1e-3};
     numerics::Dopri5<N, Model> ode(model, set);
+    // with bodies to run into, a step moves the particle at most 0.05 r_p, so no blocker is
+    // crossed within one step unseen (the speed is re-read at every restart)
+    auto cap_step = [&](const Vec& yy) {
+        if (blockers.empty()) return;
+        const double speed = std::max(yy.segment<3>(V).norm(), yy.segment<3>(W).norm());
+        ode.set_max_step(speed > 0.0 ? 0.05 / speed : 0.0);
+    };
+    cap_step(y);
     ode.init(0.0, y);
 
     auto at_rest = [&](const Vec& yy, const Model& mdl) {
@@ -418,11 +431,15 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
         // touching another body: the particle comes to rest against both
         for (const TargetGeometry& b : blockers) {
             auto gap = [&](const Vec& yy) { return height_above(b, target.point + s.rp * yy.segment<3>(P)) / s.rp - 1.0; };
-            if (gap(ode.y_prev()) > 0.0 && gap(ode.y()) <= 0.0)
+            const double g0 = gap(ode.y_prev()), g1 = gap(ode.y());
+            if (g0 > 0.0 && g1 <= 0.0)
                 consider(Ev::block, ode.locate_fn([&](const Vec& yy, const Vec&) { return gap(yy); }));
+            else if (g0 <= 0.0 && g1 < g0)  // touching it already (landed against two bodies): moving in stops at once
+                consider(Ev::block, numerics::Dopri5<N, Model>::Located{ode.s_prev(), ode.y_prev(), ode.y_prev()});
         }
         if (ev == Ev::none) {
             e0 = e1;
+            cap_step(ode.y());
             continue;
         }
         State e;
@@ -452,6 +469,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
         } else {
             choose_modes(mdl, y2, c, v_eps, out.projection_loss);
         }
+        cap_step(y2);
         ode.restart(s_ev, y2, ode.next_step());
         mdl.evaluate(ode.y(), e0);
         if (at_rest(ode.y(), mdl)) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);

@@ -52,6 +52,7 @@ public:
     // Takes one accepted step (retrying rejected attempts internally).
     StepStatus step() {
         if (stats_.steps >= set_.max_steps) return StepStatus::too_many_steps;
+        h_ = std::min(h_, h_max_);
         for (;;) {
             if (!(h_ > 16.0 * std::numeric_limits<double>::epsilon() * std::max(1.0, std::abs(s_))))
                 return StepStatus::step_underflow;
@@ -184,6 +185,9 @@ public:
     }
     // Changes the tolerances from the next step on (e.g. looser once an episode's outcome is decided).
     void set_tolerances(double rtol, double atol) { set_.rtol = rtol, set_.atol = atol; }
+    // Caps the step length from the next step on (<= 0: no cap), e.g. so that no event can be
+    // crossed twice within one step.
+    void set_max_step(double h) { h_max_ = h > 0.0 ? h : std::numeric_limits<double>::infinity(); }
     // Per-component scales of the absolute tolerance (atol * scale[i]), for states of unequal size.
     void set_atol_scale(const Vec& scale) { atol_scale_ = scale, scaled_atol_ = true; }
     // The right-hand side with its current mode (for event functions and diagnostics).
@@ -269,6 +273,7 @@ private:
     Dopri5Stats stats_;
     Vec atol_scale_ = Vec::Ones();
     bool scaled_atol_ = false;
+    double h_max_ = std::numeric_limits<double>::infinity();
 };
 
 }  // namespace fiberstick::numerics
