@@ -185,8 +185,10 @@ struct FullModel {
         e.Fs.setZero(), e.Mr.setZero(), e.Mt = 0.0;
         // in slip mode the spring slots hold the slip direction; only its direction is used, so
         // a drift of its length (not held by the integrator) is harmless
-        const Vector3d xi_raw = y.template segment<3>(S);
-        const Vector3d xi = m.slide == Spring::slip ? Vector3d(xi_raw.normalized()) : xi_raw;
+        // Both are used by their tangential parts only (the transport terms keep them tangent to
+        // first order; a drifted normal part would do work the sliding and rolling terms miss).
+        const Vector3d xi_t = y.template segment<3>(S) - y.template segment<3>(S).dot(n) * n;
+        const Vector3d xi = m.slide == Spring::slip ? Vector3d(xi_t.normalized()) : xi_t;
         // Springs in incremental form (choice): the slots hold the elastic force (moment) itself,
         // integrated as d f = k_T dxi (Mindlin & Deresiewicz 1953; as in DEM codes' history), so
         // the stiffness's growth with a does not load a stretched spring, and the slider's
@@ -212,8 +214,8 @@ struct FullModel {
         e.k_R = 4.0 * p.pull_off * q2 * q;
         e.eta_R = p.alpha_roll * std::sqrt(p.I * e.k_R * p.R);
         e.Mrc = e.k_R * p.theta_c * p.R;
-        const Vector3d xr_raw = y.template segment<3>(R);
-        const Vector3d xr = m.roll == Spring::slip ? Vector3d(xr_raw.normalized()) : xr_raw;
+        const Vector3d xr_t = y.template segment<3>(R) - y.template segment<3>(R).dot(n) * n;
+        const Vector3d xr = m.roll == Spring::slip ? Vector3d(xr_t.normalized()) : xr_t;
         if (m.roll == Spring::stick) {
             e.u_r = xr + e.eta_R * e.Om_r;
             e.Mr = -e.u_r;
