@@ -371,7 +371,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     FullModel<Law> model{&P, modes};
     choose_initial_modes(model, y0);
     const double speed = std::max({1e-3, y0.template segment<3>(V).norm(), P.rp * y0.template segment<3>(W).norm()});
-    numerics::Dopri5Settings set{sol.rtol, sol.atol, sol.max_steps, 1e-3 / speed};
+    // first step: a small fraction of the O(1) normalised scales, shorter for fast impacts
+    numerics::Dopri5Settings set{sol.rtol, sol.atol, sol.max_steps, 1e-3 / std::max(1.0, speed)};
     using Ode = numerics::Dopri5<N, FullModel<Law>>;
     // Absolute tolerance per component: max(atol, rtol/100) on each component's natural scale
     // (springs and positions cross zero; a bare atol of 1e-12 there costs steps for nothing).
