@@ -86,8 +86,8 @@ int efficiency(const std::string& file, const std::vector<std::string>& override
         double window = 0.0;
         if (f.scene.injection.window) {
             window = *f.scene.injection.window;
-        } else if (lim && lim->any_hit) {  // auto: 20% wider than the capture width
-            window = 1.2 * std::max(std::abs(lim->psi_upper), std::abs(lim->psi_lower)) / U + 0.05 * a;
+        } else if (lim) {  // auto: 20% wider than the capture width
+            window = flight::auto_seeding_window(*lim, *f.flow, f.particle.interception);
         } else {
             window = 2.0 * (1.0 + f.particle.interception) * a;
         }

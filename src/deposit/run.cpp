@@ -43,15 +43,8 @@ using Clock = std::chrono::steady_clock;
 double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
 Interval wilson(std::int64_t k, std::int64_t n, double scale) {
-    Interval out;
-    if (n <= 0) return out;
-    const double p = double(k) / double(n), z = 1.959963984540054, nn = double(n);
-    const double centre = (p + z * z / (2 * nn)) / (1 + z * z / nn);
-    const double half = z * std::sqrt(p * (1 - p) / nn + z * z / (4 * nn * nn)) / (1 + z * z / nn);
-    out.value = p * scale;
-    out.low = std::max(0.0, centre - half) * scale;
-    out.high = std::min(1.0, centre + half) * scale;
-    return out;
+    const flight::FractionInterval f = flight::wilson_interval(k, n);
+    return {f.value * scale, f.low * scale, f.high * scale};
 }
 
 // The deposit as the flight sees it, recording every query (point and reach) so that a
@@ -266,7 +259,6 @@ bool seen_by(const std::vector<RecordingIndex::Query>& queries, const Vector3d& 
 
 double seeding_window(const Scene& scene, const flight::FlowField& flow, flight::TrajectoryIntegrator& flight,
                       const flight::ParticleInFlow& particle) {
-    const double U = flow.velocity(), a = flow.fiber_radius();
     const double y_max = flow.inlet().y_max;
     if (scene.injection.window) {
         if (*scene.injection.window > y_max)
@@ -274,11 +266,9 @@ double seeding_window(const Scene& scene, const flight::FlowField& flow, flight:
                                          scene.source, *scene.injection.window, y_max));
         return *scene.injection.window;
     }
-    // auto: 20% wider than the capture width of the bare fiber (as `fiberstick efficiency`)
+    // auto: from the bare fiber's capture width, as `fiberstick efficiency`
     const flight::LimitingTrajectories lim = flight::limiting_trajectories(flight, flow);
-    const double w = lim.any_hit ? 1.2 * std::max(std::abs(lim.psi_upper), std::abs(lim.psi_lower)) / U + 0.05 * a
-                                 : 2.0 * (1.0 + particle.interception) * a;
-    return std::min(w, y_max * (1.0 - 1e-9));
+    return std::min(flight::auto_seeding_window(lim, flow, particle.interception), y_max * (1.0 - 1e-9));
 }
 
 }  // namespace

@@ -99,15 +99,31 @@ MonteCarloEfficiency monte_carlo_efficiency(const FlowField& flow, const Particl
     for (auto h : hits) out.hits += h;
     out.window = w;
     const double scale = 2.0 * w / (2.0 * a);  // seeded flux / (U0 d_f)
-    const double n = double(count), p = out.hits / n, z = 1.959963984540054;
-    // Wilson score interval (Wilson 1927) for the hit fraction
-    const double centre = (p + z * z / (2 * n)) / (1 + z * z / n);
-    const double half = z * std::sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n);
-    out.phi = p * scale;
-    out.ci_low = std::max(0.0, centre - half) * scale;
-    out.ci_high = std::min(1.0, centre + half) * scale;
+    const FractionInterval f = wilson_interval(out.hits, count);
+    out.phi = f.value * scale;
+    out.ci_low = f.low * scale;
+    out.ci_high = f.high * scale;
     (void)U;
     return out;
+}
+
+FractionInterval wilson_interval(std::int64_t k, std::int64_t n) {
+    FractionInterval out;
+    if (n <= 0) return out;
+    const double nn = double(n), p = double(k) / nn, z = 1.959963984540054;
+    // Wilson score interval (Wilson 1927)
+    const double centre = (p + z * z / (2 * nn)) / (1 + z * z / nn);
+    const double half = z * std::sqrt(p * (1 - p) / nn + z * z / (4 * nn * nn)) / (1 + z * z / nn);
+    out.value = p;
+    out.low = std::max(0.0, centre - half);
+    out.high = std::min(1.0, centre + half);
+    return out;
+}
+
+double auto_seeding_window(const LimitingTrajectories& lim, const FlowField& flow, double interception) {
+    const double U = flow.velocity(), a = flow.fiber_radius();
+    if (!lim.any_hit) return 2.0 * (1.0 + interception) * a;
+    return 1.2 * std::max(std::abs(lim.psi_upper), std::abs(lim.psi_lower)) / U + 0.05 * a;
 }
 
 }  // namespace fiberstick::flight

@@ -20,6 +20,12 @@ namespace fiberstick::flight {
 // (SplitMix64 finaliser of seed and counter; Steele, Lea & Flood 2014.)
 double counter_uniform(std::uint64_t seed, std::uint64_t k);
 
+// The 95% Wilson score interval (Wilson 1927) of the fraction k/n: value k/n, low, high in [0, 1].
+struct FractionInterval {
+    double value = 0.0, low = 0.0, high = 0.0;
+};
+FractionInterval wilson_interval(std::int64_t k, std::int64_t n);
+
 struct LimitingTrajectories {
     bool any_hit = false;
     double psi_upper = 0.0, psi_lower = 0.0;  // m^2/s
@@ -29,6 +35,10 @@ struct LimitingTrajectories {
 // `psi_tolerance` in units of U0 a_f.
 LimitingTrajectories limiting_trajectories(TrajectoryIntegrator& flight, const FlowField& flow,
                                            double psi_tolerance = 1e-8);
+
+// The automatic seeding half-width (m of upstream y): 20% wider than the capture width of the
+// limiting trajectories plus 0.05 a_f, or 2 (1 + R) a_f when nothing hits. Not clipped to the inlet.
+double auto_seeding_window(const LimitingTrajectories& lim, const FlowField& flow, double interception);
 
 struct MonteCarloEfficiency {
     double phi = 0.0, ci_low = 0.0, ci_high = 0.0;

@@ -328,6 +328,11 @@ void choose_initial_modes(FullModel<Law>& model, Vec& y) {
     }
 }
 
+// Kinetic energy (translation and spin) of a particle state, J.
+double kinetic_si(const ContactSetup& c, const ParticleState& s) {
+    return 0.5 * c.mass * s.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * s.spin.squaredNorm();
+}
+
 double kinetic(const Vec& y, const Params& p) {
     return 0.5 * y.template segment<3>(V).squaredNorm() + 0.5 * p.I * y.template segment<3>(W).squaredNorm();
 }
@@ -654,7 +659,7 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
     r.touch = touch;
     r.touch.velocity = y.segment<3>(V) * (u.length / u.time);
     const double E_u = u.energy;
-    r.energy.initial_kinetic = (0.5 * touch.velocity.squaredNorm() * c.mass + 0.5 * c.moment_of_inertia * touch.spin.squaredNorm());
+    r.energy.initial_kinetic = kinetic_si(c, touch);
     r.energy.first_contact = tmp.energy.first_contact * E_u;
     const EpisodeGeometry geo = episode_geometry(fr.pr);
     const double d_stick = stick_dashpot_work(geo, p0);
@@ -699,7 +704,7 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
         ParticleState st = r.exit;
         st.velocity -= st.velocity.dot(n) * n;
         const double ke_full = kinetic(ye, P) * E_u;
-        const double ke_red = 0.5 * c.mass * st.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * st.spin.squaredNorm();
+        const double ke_red = kinetic_si(c, st);
         const QuasiStaticEnd qs = run_quasi_static(c, target, st, r.contact_time, load, sol,
                                                    std::max(0.0, sol.post_stick_time - r.stats.reduced_time), blockers);
         r.blocked = qs.kind == QuasiStaticEnd::Kind::blocked;
@@ -720,7 +725,7 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
         // left out by the reduced model: the oscillation removed at the switch (kinetic and
         // normal energy above the equilibrium) and the change of the equilibrium's energy
         r.energy.quasi_static += ke_full - ke_red + (Law::energy(ye[Q]) - Law::energy(q_end)) * E_u + qs.projection_loss;
-        r.energy.final_kinetic = 0.5 * c.mass * r.exit.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * r.exit.spin.squaredNorm();
+        r.energy.final_kinetic = kinetic_si(c, r.exit);
         if (qs.kind != QuasiStaticEnd::Kind::detached) {
             r.energy.stored_in_contact = (Law::energy(q_end) - geo.energy_start) * E_u;
             if (qs.kind == QuasiStaticEnd::Kind::time_limit) r.outcome = ObliqueOutcome::moving;
@@ -774,11 +779,11 @@ ObliqueResult resolve_resting_contact(const ContactSetup& c, const TargetGeometr
     r.exit = qs.state;
     r.normal_at_exit = outward_normal(target, r.exit.position);
     r.slip_distance = qs.slip_distance, r.roll_angle = qs.roll_angle, r.twist_angle = qs.twist_angle;
-    r.energy.initial_kinetic = 0.5 * c.mass * at_rest.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * at_rest.spin.squaredNorm();
+    r.energy.initial_kinetic = kinetic_si(c, at_rest);
     r.energy.sliding = qs.sliding, r.energy.rolling = qs.rolling, r.energy.twisting = qs.twisting;
     r.energy.external_work = qs.external_work;
     r.energy.quasi_static = qs.projection_loss;
-    r.energy.final_kinetic = 0.5 * c.mass * r.exit.velocity.squaredNorm() + 0.5 * c.moment_of_inertia * r.exit.spin.squaredNorm();
+    r.energy.final_kinetic = kinetic_si(c, r.exit);
     if (qs.kind == QuasiStaticEnd::Kind::detached) r.outcome = ObliqueOutcome::detached;
     else if (qs.kind == QuasiStaticEnd::Kind::time_limit) r.outcome = ObliqueOutcome::moving;
     else classify_rest(r, c);
