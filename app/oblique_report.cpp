@@ -18,21 +18,10 @@ ObliqueSummary summarise(const impact::ObliqueResult& r, const impact::ParticleS
     ObliqueSummary s;
     s.angle = angle_degrees;
     s.approach_speed = approach.velocity.norm();
-    const Vector3d n_in = impact::outward_normal(target, approach.position);
-    const double vn_in = -approach.velocity.dot(n_in);
-    const Vector3d vt_in = approach.velocity + vn_in * n_in;
-    if (r.outcome != impact::ObliqueOutcome::rebound) return s;
-    const Vector3d n_out = r.normal_at_exit;
-    const double vn_out = r.exit.velocity.dot(n_out);
-    const Vector3d vt_out = r.exit.velocity - vn_out * n_out;
-    s.normal_restitution = vn_in > 0 ? vn_out / vn_in : 0.0;
-    s.rebound_angle = std::atan2(vt_out.norm(), vn_out) * 180.0 / std::numbers::pi;
-    if (vt_in.norm() > 0) {
-        // the approach's tangent carried to the exit's tangent plane
-        Vector3d t = vt_in.normalized();
-        t = (t - t.dot(n_out) * n_out).normalized();
-        s.tangential_restitution = vt_out.dot(t) / vt_in.norm();
-    }
+    const impact::ReboundMeasures m = impact::rebound_measures(r, approach, target);
+    s.normal_restitution = m.normal_restitution;
+    s.tangential_restitution = m.tangential_restitution;
+    s.rebound_angle = m.rebound_angle;
     return s;
 }
 

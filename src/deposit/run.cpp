@@ -208,17 +208,9 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         out.full_steps += r.stats.full_steps, out.reduced_steps += r.stats.reduced_steps;
         ev.outcome = r.outcome;
         ev.energy = r.energy;
-        if (r.outcome == impact::ObliqueOutcome::rebound) {
-            const Vector3d n_out = r.normal_at_exit;
-            const double vn_out = r.exit.velocity.dot(n_out);
-            ev.restitution = ev.normal_speed > 0 ? vn_out / ev.normal_speed : 0.0;
-            const Vector3d vt_in = fr.state.velocity - fr.state.velocity.dot(n) * n;
-            if (vt_in.norm() > 0) {
-                Vector3d t = vt_in.normalized();
-                t = (t - t.dot(n_out) * n_out).normalized();
-                ev.tangential_restitution = (r.exit.velocity - vn_out * n_out).dot(t) / vt_in.norm();
-            }
-        }
+        const impact::ReboundMeasures rm = impact::rebound_measures(r, touch, target);
+        ev.restitution = rm.normal_restitution;
+        if (rm.tangential_restitution) ev.tangential_restitution = *rm.tangential_restitution;
         if (on_deposit) {
             // the impulse the held deposit would have taken, against its binding energy
             const double J = sh.particle.mass * (r.exit.velocity - fr.state.velocity).norm();

@@ -57,6 +57,25 @@ double height_above(const TargetGeometry& t, const Vector3d& x) {
     return 0.0;
 }
 
+ReboundMeasures rebound_measures(const ObliqueResult& r, const ParticleState& approach, const TargetGeometry& target) {
+    ReboundMeasures m;
+    if (r.outcome != ObliqueOutcome::rebound) return m;
+    const Vector3d n_in = outward_normal(target, approach.position);
+    const double vn_in = -approach.velocity.dot(n_in);
+    const Vector3d vt_in = approach.velocity + vn_in * n_in;
+    const Vector3d n_out = r.normal_at_exit;
+    const double vn_out = r.exit.velocity.dot(n_out);
+    const Vector3d vt_out = r.exit.velocity - vn_out * n_out;
+    m.normal_restitution = vn_in > 0 ? vn_out / vn_in : 0.0;
+    m.rebound_angle = std::atan2(vt_out.norm(), vn_out) * 180.0 / std::numbers::pi;
+    if (vt_in.norm() > 0) {
+        Vector3d t = vt_in.normalized();
+        t = (t - t.dot(n_out) * n_out).normalized();
+        m.tangential_restitution = vt_out.dot(t) / vt_in.norm();
+    }
+    return m;
+}
+
 TargetGeometry impact_frame_target(const Scene& s) {
     TargetGeometry t;
     t.kind = s.target.kind;

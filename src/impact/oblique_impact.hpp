@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <optional>
 #include <span>
 
 namespace fiberstick::impact {
@@ -106,6 +107,16 @@ ObliqueResult resolve_oblique_impact(const ContactSetup& setup, const TargetGeom
 ObliqueResult resolve_resting_contact(const ContactSetup& setup, const TargetGeometry& target,
                                       const ParticleState& at_rest, const ExternalLoad* load,
                                       const ContactSolverSpec& solver, std::span<const TargetGeometry> blockers = {});
+
+// What a rebound is measured by, against the approach state: the normal restitution
+// v_n,out / v_n,in, the tangential one along the approach's tangent carried to the exit's
+// tangent plane, and the rebound angle (degrees from the exit normal). Empty unless a rebound.
+struct ReboundMeasures {
+    double normal_restitution = 0.0;
+    std::optional<double> tangential_restitution, rebound_angle;
+};
+ReboundMeasures rebound_measures(const ObliqueResult& result, const ParticleState& approach,
+                                 const TargetGeometry& target);
 
 // The impact frame of a single-impact scene: surface normal +z at the first contact point,
 // tangential approach along +x (a fiber's axis along y, a sphere's centre below the contact).
