@@ -30,7 +30,7 @@ int bench_flight(const BenchOptions& opt) {
     s.flow->model = FlowModel::kuwabara;
     struct Row {
         double dp, rtol, median_us, phi, phi_error;
-        long steps;
+        double steps;  // mean CVODE steps per flight
         std::string method;
     };
     std::vector<Row> rows;
@@ -49,7 +49,7 @@ int bench_flight(const BenchOptions& opt) {
             const double phi = limiting_trajectories(fl, *flow, std::max(1e-10, 0.01 * rtol)).phi;
             // seeds across the cell's upstream boundary: hits and misses
             std::vector<double> times;
-            long steps = 0;
+            long steps = 0, flights = 0;
             const double b = flow->inlet().y_max;
             for (int k = 0; k < 41; ++k) {
                 const FlightState start = inlet_state(*flow, flow->velocity() * b * (k / 20.0 - 1.0) * 0.98);
@@ -58,13 +58,13 @@ int bench_flight(const BenchOptions& opt) {
                 double el = 0.0;
                 do {
                     steps += fl.fly(start).steps;
-                    ++n;
+                    ++n, ++flights;
                     el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
                 } while (el < opt.min_seconds || n < 3);
                 times.push_back(1e6 * el / n);
             }
             std::sort(times.begin(), times.end());
-            rows.push_back({dp, rtol, times[times.size() / 2], phi, std::abs(phi - phi_ref), steps,
+            rows.push_back({dp, rtol, times[times.size() / 2], phi, std::abs(phi - phi_ref), double(steps) / double(flights),
                             fl.method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams"});
             std::cerr << fmt::format("  d_p {:g} rtol {:g}: {:.3g} us\n", dp, rtol, times[times.size() / 2]);
         }
@@ -80,15 +80,18 @@ int bench_flight(const BenchOptions& opt) {
         nlohmann::json j = nlohmann::json::array();
         for (const Row& r : rows)
             j.push_back({{"particle_diameter", r.dp}, {"rtol", r.rtol}, {"median_time_us", r.median_us}, {"phi", r.phi},
-                         {"phi_error", r.phi_error}, {"integrator", r.method}});
+                         {"phi_error", r.phi_error}, {"integrator", r.method},
+                         {"steps_per_flight", r.steps}});
         std::cout << j.dump(2) << '\n';
         return 0;
     }
     std::cout << "fiberstick bench flight: Kuwabara cell (solidity 0.05), 20 um fiber, U0 = 1 m/s, rho_p = 1050;\n"
                  "median time per trajectory over 41 seeds across the cell; phi error against rtol 1e-12.\n\n";
-    std::cout << fmt::format("{:>8} {:>8} {:>12} {:>18} {:>14} {:>12}\n", "d_p", "rtol", "integrator", "median µs/flight", "phi", "phi error");
+    std::cout << fmt::format("{:>8} {:>8} {:>12} {:>18} {:>12} {:>14} {:>12}\n", "d_p", "rtol", "integrator", "median µs/flight",
+                             "steps/flight", "phi", "phi error");
     for (const Row& r : rows)
-        std::cout << fmt::format("{:>8.3g} {:>8.0e} {:>12} {:>18.4g} {:>14.9f} {:>12.2e}\n", r.dp, r.rtol, r.method, r.median_us, r.phi, r.phi_error);
+        std::cout << fmt::format("{:>8.3g} {:>8.0e} {:>12} {:>18.4g} {:>12.1f} {:>14.9f} {:>12.2e}\n", r.dp, r.rtol, r.method,
+                                 r.median_us, r.steps, r.phi, r.phi_error);
     return 0;
 }
 

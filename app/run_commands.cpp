@@ -199,6 +199,7 @@ json counts_json(const deposit::RunCounts& c) {
             {"captured", c.captured},
             {"captured_on_fiber", c.captured_on_fiber},
             {"captured_on_deposit", c.captured_on_deposit},
+            {"captured_first_contact", c.captured_first_contact},
             {"rebounded", c.rebounded},
             {"detached", c.detached},
             {"exited", c.exited},
@@ -344,7 +345,7 @@ Axis parse_axis(const std::string& spec) {
 
 struct SweepRow {
     deposit::RunCounts counts;
-    deposit::Interval eta, phi, h;
+    deposit::Interval eta, phi, h, h_first_contact;
     double stokes_diameter = 0, stokes_radius = 0, adhesion_parameter = 0, interception = 0, reynolds = 0;
     std::string pattern;
 };
@@ -354,16 +355,18 @@ std::string sweep_csv(const std::vector<Axis>& axes, const std::vector<std::vect
     std::string out;
     for (const Axis& a : axes) out += a.key + ",";
     out += "injected,collided,captured,eta,eta_low,eta_high,phi,phi_low,phi_high,h,h_low,h_high,stokes_diameter,"
-           "stokes_radius,adhesion_parameter,interception,reynolds,pattern\n";
+           "stokes_radius,adhesion_parameter,interception,reynolds,pattern,h_first_contact,h_first_contact_low,"
+           "h_first_contact_high\n";
     auto it = std::back_inserter(out);
     for (std::size_t i = 0; i < rows.size(); ++i) {
         if (!rows[i]) continue;
         const SweepRow& r = *rows[i];
         for (double v : points[i]) fmt::format_to(it, "{},", g17(v));
-        fmt::format_to(it, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.counts.injected, r.counts.collided,
+        fmt::format_to(it, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.counts.injected, r.counts.collided,
                        r.counts.captured, g17(r.eta.value), g17(r.eta.low), g17(r.eta.high), g17(r.phi.value),
                        g17(r.phi.low), g17(r.phi.high), g17(r.h.value), g17(r.h.low), g17(r.h.high), g17(r.stokes_diameter),
-                       g17(r.stokes_radius), g17(r.adhesion_parameter), g17(r.interception), g17(r.reynolds), r.pattern);
+                       g17(r.stokes_radius), g17(r.adhesion_parameter), g17(r.interception), g17(r.reynolds), r.pattern,
+                       g17(r.h_first_contact.value), g17(r.h_first_contact.low), g17(r.h_first_contact.high));
     }
     return out;
 }
@@ -415,6 +418,7 @@ int run(const RunOptions& o) {
     j["counts"] = counts_json(r.counts);
     j["phi"] = interval_json(r.phi);
     j["h"] = interval_json(r.h);
+    j["h_first_contact"] = interval_json(r.h_first_contact);
     j["eta"] = interval_json(r.eta);
     j["stokes_diameter"] = r.particle.stokes_diameter;
     j["stokes_radius"] = r.particle.stokes_radius;
@@ -489,8 +493,10 @@ int run(const RunOptions& o) {
                    "           {} impacts, {} dislodging hits (counted, not applied), {} still moving at the post-stick time limit\n",
                    c.injected, c.collided, c.captured, c.captured_on_fiber, c.captured_on_deposit, c.rebounded, c.detached,
                    c.exited, c.lost, c.impacts, c.dislodging_hits, c.moving_at_time_limit);
-    fmt::format_to(out, "collision efficiency   phi = {}\nsticking probability   h   = {}\nsingle-fiber efficiency eta = phi h = {}\n",
-                   interval_text(r.phi), interval_text(r.h), interval_text(r.eta));
+    fmt::format_to(out,
+                   "collision efficiency   phi = {}\nsticking probability   h   = {}\n"
+                   "  at the first contact h_1 = {}\nsingle-fiber efficiency eta = phi h = {}\n",
+                   interval_text(r.phi), interval_text(r.h), interval_text(r.h_first_contact), interval_text(r.eta));
     fmt::format_to(out,
                    "deposit: {} particles, {} dendrites, {:.3g} particles per dendrite (max {}), height {:.3g} um "
                    "(max {:.3g} um), chain length {:.3g} (max {})\n"
@@ -594,6 +600,7 @@ int sweep(const SweepOptions& o) {
                         row.eta = r.eta;
                         row.phi = r.phi;
                         row.h = r.h;
+                        row.h_first_contact = r.h_first_contact;
                         row.stokes_diameter = r.particle.stokes_diameter;
                         row.stokes_radius = r.particle.stokes_radius;
                         row.adhesion_parameter = r.adhesion_parameter;

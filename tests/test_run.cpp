@@ -24,6 +24,11 @@ void expect_conserved(const deposit::RunResult& r) {
     EXPECT_EQ(c.collided, c.injected - c.exited);
     EXPECT_EQ(c.captured, c.captured_on_fiber + c.captured_on_deposit);
     EXPECT_EQ(std::int64_t(r.particles.size()), c.injected);
+    // first-contact captures, recounted from the particles' own records
+    std::int64_t first = 0;
+    for (const auto& p : r.particles) first += p.fate == deposit::Fate::captured && p.contacts == 1;
+    EXPECT_EQ(c.captured_first_contact, first);
+    EXPECT_LE(r.h_first_contact.value, r.h.value);
     EXPECT_NEAR(r.eta.value, r.phi.value * r.h.value, 1e-15 * r.eta.value);
 }
 
@@ -37,6 +42,7 @@ TEST(Run, CaptureOnTouchGivesEtaEqualPhi) {
     const deposit::RunResult r = deposit::run_deposition(s);
     expect_conserved(r);
     EXPECT_EQ(r.counts.captured, r.counts.collided);
+    EXPECT_EQ(r.counts.captured_first_contact, r.counts.captured);  // capture on touch: always the first contact
     EXPECT_EQ(r.h.value, 1.0);
     EXPECT_EQ(r.eta.value, r.phi.value);
     const auto flow = flight::make_flow_field(*s.flow, s.fiber->diameter);

@@ -108,6 +108,7 @@ constexpr std::string_view kKeys[] = {
     "solver.flight.rtol",
     "solver.flight.atol",
     "solver.flight.max_steps",
+    "solver.flight.step_change_threshold",
 };
 
 // Enumerated string values; the same tables give to_string().
@@ -182,6 +183,7 @@ constexpr Range kCriticalAngle{0.0, 1.0, false, true};
 constexpr Range kAngle{0.0, 90.0, true, false};
 constexpr Range kQuasiStaticTolerance{1e-16, 1e-2, true, true};
 constexpr Range kFullModelTime{1.0, 1e7, true, true};
+constexpr Range kStepChangeThreshold{1.0, 10.0, false, true};
 
 // ---------------------------------------------------------------------------------------------
 // Small helpers: names, suggestions, value text.
@@ -808,6 +810,8 @@ Scene build_scene(const SceneReader& r, std::string source,
     sf.rtol = r.number("solver.flight.rtol", kRtol, sf.rtol);
     sf.atol = r.number("solver.flight.atol", kAtol, sf.atol);
     sf.max_steps = r.integer("solver.flight.max_steps", kMaxSteps).value_or(sf.max_steps);
+    sf.step_change_threshold =
+        r.number("solver.flight.step_change_threshold", kStepChangeThreshold, sf.step_change_threshold);
     return s;
 }
 

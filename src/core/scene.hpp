@@ -153,6 +153,10 @@ struct FlightSolverSpec {
     double rtol = 1e-8;
     double atol = 1e-10;
     std::int64_t max_steps = 1000000;  // per trajectory
+    // CVODE keeps its step size and order while the estimated gain of a change is below this
+    // factor (CVodeSetEtaFixedStepBounds; CVODE's own default 1.5). Smooth flights gain from
+    // changing sooner: CVODE otherwise stalls at order 4-5 with a step it could double.
+    double step_change_threshold = 1.05;
 };
 
 struct SolverSpec {

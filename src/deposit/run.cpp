@@ -387,7 +387,10 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             c.corrected_contacts += o.corrected_contacts;
             c.max_contact_correction = std::max(c.max_contact_correction, o.max_correction);
             switch (o.end.fate) {
-                case Fate::captured: ++c.captured; break;
+                case Fate::captured:
+                    ++c.captured;
+                    c.captured_first_contact += o.end.contacts == 1;
+                    break;
                 case Fate::rebounded: ++c.rebounded; break;
                 case Fate::detached: ++c.detached; break;
                 case Fate::exited: ++c.exited; break;
@@ -416,6 +419,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     const double scale = sh.window / sh.fiber.radius;  // (2 w) / (2 a_f)
     res.phi = wilson(c.collided, c.injected, scale);
     res.h = wilson(c.captured, c.collided, 1.0);
+    res.h_first_contact = wilson(c.captured_first_contact, c.collided, 1.0);
     res.eta = wilson(c.captured, c.injected, scale);
     res.eta.value = res.phi.value * res.h.value;  // eta = phi h (deposition.md section 5)
     if (!accumulate) *res.deposit = std::move(clean);

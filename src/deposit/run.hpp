@@ -63,6 +63,8 @@ struct ParticleEnd {
 
 struct RunCounts {
     std::int64_t injected = 0, collided = 0, captured = 0, captured_on_fiber = 0, captured_on_deposit = 0;
+    // captured at their first contact (no rebound before): the sticking of first impacts alone
+    std::int64_t captured_first_contact = 0;
     std::int64_t rebounded = 0, detached = 0, exited = 0, lost = 0;
     std::int64_t impacts = 0, dislodging_hits = 0, moving_at_time_limit = 0;
     // contacts the flight found past the touching distance, moved back onto it (count, largest move, m)
@@ -86,6 +88,7 @@ struct RunTimings {
 struct RunResult {
     RunCounts counts;
     Interval phi, h, eta;                 // collision efficiency, sticking probability, eta = phi h
+    Interval h_first_contact;             // captured at the first contact / collided (h counts later contacts too)
     double window = 0.0;                  // seeding half-width (upstream y), m
     double adhesion_parameter = 0.0;      // Ad = gamma / (rho_p U0^2 r_p)
     flight::ParticleInFlow particle;

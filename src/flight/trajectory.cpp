@@ -232,6 +232,7 @@ void TrajectoryIntegrator::set_obstacles(const ObstacleIndex* index) {
     m.cv->set_max_steps(-1);
     m.setup_roots();
     m.cv->set_no_inactive_root_warn();
+    m.cv->set_fixed_step_bounds(0.0, m.sol.step_change_threshold);
 }
 
 TrajectoryIntegrator::TrajectoryIntegrator(const FlowField& flow, const ParticleInFlow& particle,
@@ -261,6 +262,7 @@ TrajectoryIntegrator::TrajectoryIntegrator(const FlowField& flow, const Particle
     impl_->cv->set_max_steps(-1);
     impl_->setup_roots();
     impl_->cv->set_no_inactive_root_warn();
+    impl_->cv->set_fixed_step_bounds(0.0, solver.step_change_threshold);
     max_time = 1e4 * s.a / s.U;
 }
 

@@ -346,6 +346,9 @@ void Cvode::set_max_steps(long max_steps) {
 
 void Cvode::set_max_step(double h_max) { impl_->check(CVodeSetMaxStep(impl_->mem.get(), h_max), "CVodeSetMaxStep"); }
 
+void Cvode::set_fixed_step_bounds(double eta_min, double eta_max) {
+    impl_->check(CVodeSetEtaFixedStepBounds(impl_->mem.get(), eta_min, eta_max), "CVodeSetEtaFixedStepBounds");
+}
 void Cvode::set_init_step(double h0) { impl_->check(CVodeSetInitStep(impl_->mem.get(), h0), "CVodeSetInitStep"); }
 
 void Cvode::set_stop_time(double t_stop) {

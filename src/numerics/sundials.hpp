@@ -227,6 +227,10 @@ public:
     void set_max_steps(long max_steps);  // per advance() call; 0: CVODE default (500), < 0: unlimited
     void set_max_step(double h_max);     // 0: unlimited
     void set_init_step(double h0);       // 0: estimated by CVODE
+    // Keep h and the order while the estimated step ratio lies in [eta_min, eta_max]
+    // (CVodeSetEtaFixedStepBounds; CVODE's defaults 0 and 1.5).
+    void set_fixed_step_bounds(double eta_min, double eta_max);
+
     // Stop exactly at t_stop (never step past it). Armed again by every reinit(); CVODE disarms it
     // once reached within a run.
     void set_stop_time(double t_stop);
