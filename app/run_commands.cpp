@@ -443,6 +443,8 @@ int run(const RunOptions& o) {
                     {"recomputed", r.timings.recomputed},
                     {"deposit_queries", r.timings.deposit_queries},
                     {"impact_full_model_steps", r.timings.full_model_steps},
+                    {"flights", r.timings.flights},
+                    {"flight_steps", r.timings.flight_steps},
                     {"impact_reduced_model_steps", r.timings.reduced_model_steps},
                     {"particles_per_second", rate}};
     j["interrupted"] = r.interrupted;

@@ -9,6 +9,9 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+#include <random>
+
 #include <cmath>
 
 using namespace fiberstick;
@@ -240,6 +243,55 @@ TEST(Flight, DepositedParticlesAreHitAndGrazed) {
     // without obstacles the same flight passes
     fl.set_obstacles(nullptr);
     EXPECT_EQ(fl.fly(start(3.0 * a, 0.2 * a)).end, FlightEnd::outlet);
+}
+
+// A crowded deposit (many more spheres within reach than the flight watches at once): in uniform
+// flow the particle flies on a straight line, so its first contact is the first ray-sphere
+// intersection, found here by brute force over all spheres.
+TEST(Flight, CrowdedDepositsGiveTheFirstContactOnTheLine) {
+    const auto flow = make_flow_field(flow_of(FlowModel::uniform), kFiber);
+    const double a = 0.5 * kFiber, R = 0.1, rp = R * a, ro = 0.15 * a;
+    ObstacleList deposit;
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> ux(-7.0, -3.0), uyz(-1.6, 1.6);
+    while (deposit.spheres.size() < 220) {  // non-overlapping spheres in a box upstream of the fiber
+        const Eigen::Vector3d c(ux(rng) * a, uyz(rng) * a, uyz(rng) * a);
+        bool free = true;
+        for (const auto& o : deposit.spheres) free = free && (o.center - c).norm() > 2.0 * ro;
+        if (free) deposit.spheres.push_back({c, ro, std::int64_t(deposit.spheres.size())});
+    }
+    TrajectoryIntegrator fl(*flow, particle(1.0, R), tight(1e-9));
+    fl.set_obstacles(&deposit);
+    int hits = 0, crowded = 0;
+    for (int k = 0; k < 40; ++k) {
+        const double y = (-1.8 + 3.6 * (k + 0.5) / 40.0) * a, z = (0.37 * k - std::floor(0.37 * k) - 0.5) * 3.4 * a;
+        FlightState s = inlet_state(*flow, kU * y);
+        s.position.z() = z;
+        // brute force: the smallest x where the line (y, z) reaches r_p + r_o of a sphere centre
+        double first_x = std::numeric_limits<double>::infinity();
+        std::int64_t first_id = -1;
+        int near = 0;
+        for (const auto& o : deposit.spheres) {
+            const double b2 = std::pow(y - o.center.y(), 2) + std::pow(z - o.center.z(), 2);
+            near += b2 < std::pow(0.9 * a + ro, 2);
+            if (b2 < std::pow(rp + ro, 2)) {
+                const double x = o.center.x() - std::sqrt(std::pow(rp + ro, 2) - b2);
+                if (x < first_x) first_x = x, first_id = o.id;
+            }
+        }
+        crowded += near > TrajectoryIntegrator::kObstacleSlots;
+        const FlightResult r = fl.fly(s);
+        if (first_id < 0) {
+            EXPECT_NE(r.end, FlightEnd::deposit_contact) << "line " << k << " hits sphere " << r.obstacle.id;
+            continue;
+        }
+        ++hits;
+        ASSERT_EQ(r.end, FlightEnd::deposit_contact) << "line " << k;
+        EXPECT_EQ(r.obstacle.id, first_id) << "line " << k;
+        EXPECT_NEAR(r.state.position.x(), first_x, 1e-6 * a) << "line " << k;
+    }
+    EXPECT_GT(hits, 20);
+    EXPECT_GT(crowded, 10);  // the lines pass more spheres than there are slots
 }
 
 TEST(Flight, ContactsAreHandedToTheImpactEngine) {

@@ -82,7 +82,7 @@ struct Outcome {
     double max_correction = 0.0;
     bool inlet_blocked = false;  // the start position lies inside the deposit
     double flight_s = 0.0, impact_s = 0.0;
-    std::int64_t full_steps = 0, reduced_steps = 0;
+    std::int64_t full_steps = 0, reduced_steps = 0, flight_steps = 0, flights = 0;
     double query_s = 0.0;  // inside flight_s: the deposit index's queries
     std::exception_ptr error;
 };
@@ -137,6 +137,7 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         const flight::FlightResult fr = flight.fly(state);
         const auto t1 = Clock::now();
         out.flight_s += seconds(t0, t1);
+        out.flight_steps += fr.steps, ++out.flights;
         if (fr.end == flight::FlightEnd::outlet) {
             out.end.fate = out.end.contacts == 0 ? Fate::exited : was_detached ? Fate::detached : Fate::rebounded;
             return;
@@ -380,6 +381,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             res.timings.impact += o.impact_s;
             res.timings.deposit_queries += o.query_s;
             res.timings.full_model_steps += o.full_steps, res.timings.reduced_model_steps += o.reduced_steps;
+            res.timings.flight_steps += o.flight_steps, res.timings.flights += o.flights;
             ++c.injected;
             if (o.end.contacts > 0) ++c.collided;
             c.impacts += std::int64_t(o.impacts.size());

@@ -83,6 +83,7 @@ struct RunTimings {
     double deposit_queries = 0.0;
     std::int64_t recomputed = 0;   // particles re-flown because a batch neighbour's deposit was near their path
     std::int64_t full_model_steps = 0, reduced_model_steps = 0;  // of the impact engine, over all impacts
+    std::int64_t flights = 0, flight_steps = 0;  // flight segments (inlet or rebound to contact or exit), CVODE steps
 };
 
 struct RunResult {

@@ -10,7 +10,7 @@
 namespace fiberstick::flight {
 
 struct SphereObstacle {
-    Eigen::Vector3d center;  // m; for a periodic fiber segment, the image nearest the query point
+    Eigen::Vector3d center = Eigen::Vector3d::Zero();  // m; for a periodic fiber segment, the image nearest the query point
     double radius = 0.0;     // m
     std::int64_t id = -1;    // the deposit's own identifier
 };

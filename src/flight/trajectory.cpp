@@ -70,10 +70,16 @@ struct FlightSystem final : sundials::OdeSystem {
     double s_exit = 0.0, x_exit = 0.0, y_exit2 = 0.0;
     // obstacle slots (normalised centres and contact distances R + r_i); empty slots never cross
     bool obstacles = false;
-    int used = 0;
+    // the last query of the obstacle index: a root when the particle has moved `requery` from it
+    Eigen::Vector3d query_point = Eigen::Vector3d::Zero();
+    double requery2 = 0.0;
+    std::array<bool, TrajectoryIntegrator::kObstacleSlots> active{};
     std::array<Eigen::Vector3d, TrajectoryIntegrator::kObstacleSlots> centre{};
     std::array<double, TrajectoryIntegrator::kObstacleSlots> reach2{};
     std::size_t base_roots() const { return cell ? 3 : 4; }
+    // with obstacles: the movement root, then per slot contact and closest approach
+    std::size_t move_root() const { return base_roots(); }
+    std::size_t slot_root(int i) const { return base_roots() + 1 + 2 * std::size_t(i); }
 
     std::size_t size() const override { return n; }
 
@@ -162,7 +168,7 @@ struct FlightSystem final : sundials::OdeSystem {
     }
     // g0: gap to contact (downward); g1: radial velocity (closest approach, upward); g2, g3: exits
     std::size_t root_count() const override {
-        return base_roots() + (obstacles ? 2 * TrajectoryIntegrator::kObstacleSlots : 0);
+        return base_roots() + (obstacles ? 1 + 2 * TrajectoryIntegrator::kObstacleSlots : 0);
     }
     Eigen::Vector3d position(const double* y) const {
         const double rho = 1.0 + y[0];
@@ -173,17 +179,18 @@ struct FlightSystem final : sundials::OdeSystem {
         return Eigen::Vector3d(-y[2] * c + rho * y[3] * sn, y[2] * sn + rho * y[3] * c, n == 6 ? y[5] : 0.0);
     }
     void roots(double, const double* y, double* g) override {
-        if (obstacles) {  // per slot: contact (downward) and closest approach (upward)
-            const std::size_t b = base_roots();
+        if (obstacles) {  // movement (downward); per slot: contact (downward) and closest approach (upward)
             const Eigen::Vector3d X = position(y), V = velocity(y);
+            g[move_root()] = requery2 - (X - query_point).squaredNorm();
             for (int i = 0; i < TrajectoryIntegrator::kObstacleSlots; ++i) {
-                if (i < used) {
+                const std::size_t k = slot_root(i);
+                if (active[i]) {
                     const Eigen::Vector3d d = X - centre[i];
-                    g[b + 2 * i] = d.squaredNorm() - reach2[i];
-                    g[b + 2 * i + 1] = d.dot(V);
+                    g[k] = d.squaredNorm() - reach2[i];
+                    g[k + 1] = d.dot(V);
                 } else {
-                    g[b + 2 * i] = 1.0;
-                    g[b + 2 * i + 1] = -1.0;
+                    g[k] = 1.0;
+                    g[k + 1] = -1.0;
                 }
             }
         }
@@ -208,13 +215,18 @@ struct TrajectoryIntegrator::Impl {
     std::unique_ptr<sundials::Cvode> cv;
     sundials::Method method;
     const ObstacleIndex* index = nullptr;
-    std::vector<SphereObstacle> found, slots;
-    std::array<int, 4 + 2 * kObstacleSlots> dirs{};
+    std::vector<SphereObstacle> found, entering;
+    std::array<SphereObstacle, kObstacleSlots> slots{};  // id < 0: empty
+    void clear_slots() {
+        slots.fill(SphereObstacle{});
+        sys.active.fill(false);
+    }
+    std::array<int, 5 + 2 * kObstacleSlots> dirs{};
     void setup_roots() {
-        const std::size_t b = sys.base_roots();
         dirs.fill(0);
         dirs[0] = -1, dirs[1] = +1, dirs[2] = +1, dirs[3] = +1;
-        for (int i = 0; i < kObstacleSlots; ++i) dirs[b + 2 * i] = -1, dirs[b + 2 * i + 1] = +1;
+        dirs[sys.move_root()] = -1;
+        for (int i = 0; i < kObstacleSlots; ++i) dirs[sys.slot_root(i)] = -1, dirs[sys.slot_root(i) + 1] = +1;
         cv->set_root_directions(std::span<const int>(dirs.data(), sys.root_count()));
     }
 };
@@ -223,9 +235,13 @@ void TrajectoryIntegrator::set_obstacles(const ObstacleIndex* index) {
     Impl& m = *impl_;
     m.index = index;
     FlightSystem& s = m.sys;
+    const std::size_t n = (index || s.p.gravity_hat.z() != 0.0) ? 6 : 4;
+    m.clear_slots();
+    // same shape (state size, root functions): keep the integrator, whose creation costs far
+    // more than a flight (set per particle by the deposition run)
+    if (s.obstacles == (index != nullptr) && s.n == n) return;
     s.obstacles = index != nullptr;
-    s.n = (index || s.p.gravity_hat.z() != 0.0) ? 6 : 4;
-    s.used = 0;
+    s.n = n;
     m.cv = std::make_unique<sundials::Cvode>(
         s, m.method, m.method == sundials::Method::bdf ? sundials::Iteration::newton : sundials::Iteration::fixed_point);
     m.cv->use_system_error_weights();
@@ -299,21 +315,20 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     bool refining = false;  // re-flying the last step with small steps to find a grazing contact
     long steps = 0;
     int root_restarts = 0;
-    // Obstacles: the index is asked for spheres within `reach` of the particle whenever it has
-    // moved reach/2 since the last query, and a step may move it at most reach/4, so no sphere it
-    // could touch is ever missing from the slots.
-    // When more spheres are in reach than there are slots, the next query comes before the
-    // particle can have covered half its clearance to the nearest sphere left out, and steps are
-    // capped to match.
+    // Obstacles: the index is asked for the spheres within `reach` of the particle, and asked again
+    // where the particle has moved 0.9 (reach - R) from there (a root function, located exactly),
+    // so no sphere it could touch (clearance above reach: a move of reach - R) is ever missing
+    // from the slots; no step is capped. When more spheres are in reach than there are slots, the
+    // next query comes where the particle has covered 0.9 of its clearance to the nearest sphere
+    // left out.
+    // The slots change only at a root return or before the first step, where CVODE evaluates
+    // every root function afresh at the next call (its glo), so no restart is needed. Spheres keep
+    // their slots while watched (their roots' history stays valid as well).
     const double reach = 0.5 + 4.0 * s.R;  // a_f
-    const double max_speed = 3.0;           // U0: speeds stay below ~3 U0 in these flows
-    Eigen::Vector3d queried = Eigen::Vector3d::Constant(1e300);
-    double requery = 0.5 * reach;
-    auto refresh = [&](double t, std::span<const double> y) {
+    const double safe = 0.9;               // fraction of the clearance covered before the next query
+    auto refresh = [&](std::span<const double> y) {
         Impl& m = *impl_;
         const Eigen::Vector3d X = s.position(y.data());
-        if ((X - queried).norm() < requery) return;
-        queried = X;
         m.found.clear();
         m.index->near(X * a, reach * a, m.found);
         auto clearance = [&](const SphereObstacle& p) { return (p.center - X * a).norm() - p.radius; };
@@ -321,32 +336,39 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             const double cp = clearance(p), cq = clearance(q);
             return cp < cq || (cp == cq && p.id < q.id);
         });
-        double next = 0.5 * reach;
+        // a sphere not returned has clearance above reach: the particle must move reach - R to touch it
+        double next = safe * (reach - s.R);
         if (m.found.size() > std::size_t(kObstacleSlots)) {
             const double gap = clearance(m.found[kObstacleSlots]) / a - s.R;  // particle surface to the first left out
-            next = std::clamp(0.5 * gap, 1e-4 * reach, 0.5 * reach);
+            next = std::clamp(safe * gap, 1e-4 * reach, next);
             m.found.resize(kObstacleSlots);
         }
-        if (next != requery) cv.set_max_step(0.5 * next / max_speed);
-        requery = next;
-        const bool same = m.found.size() == m.slots.size() &&
-                          std::equal(m.found.begin(), m.found.end(), m.slots.begin(),
-                                     [](const SphereObstacle& p, const SphereObstacle& q) { return p.id == q.id; });
-        if (same) return;
-        m.slots = m.found;
-        s.used = int(m.slots.size());
-        for (int i = 0; i < s.used; ++i) {
-            s.centre[i] = m.slots[i].center / a;
-            const double d = s.R + m.slots[i].radius / a;
-            s.reach2[i] = d * d;
+        s.query_point = X;
+        s.requery2 = next * next;
+        auto same = [](const SphereObstacle& p, const SphereObstacle& q) { return p.id == q.id && p.center == q.center; };
+        std::array<bool, kObstacleSlots> stays{};
+        m.entering.clear();
+        for (const SphereObstacle& f : m.found) {
+            int j = 0;
+            while (j < kObstacleSlots && !(s.active[j] && same(m.slots[j], f))) ++j;
+            if (j < kObstacleSlots) stays[j] = true;
+            else m.entering.push_back(f);
         }
-        cv.reinit(t, y);  // the root functions changed: start their bookkeeping afresh here
+        for (int i = 0; i < kObstacleSlots; ++i)
+            if (!stays[i]) m.slots[i] = SphereObstacle{}, s.active[i] = false;
+        int j = 0;
+        for (const SphereObstacle& f : m.entering) {
+            while (s.active[j]) ++j;  // found.size() <= kObstacleSlots: a free slot exists
+            m.slots[j] = f;
+            s.active[j] = true;
+            s.centre[j] = f.center / a;
+            const double d = s.R + f.radius / a;
+            s.reach2[j] = d * d;
+        }
     };
     if (impl_->index) {
-        impl_->slots.clear();
-        s.used = 0;
-        cv.set_max_step(0.5 * requery / max_speed);
-        refresh(t_prev, std::span<const double>(y0.data(), s.n));
+        impl_->clear_slots();
+        refresh(std::span<const double>(y0.data(), s.n));
     }
     for (;;) {
         if (steps >= impl_->sol.max_steps)
@@ -387,10 +409,11 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         // t -> infinity (below the critical Stokes number); the gap is down to ~1e-200 a_f
         if (s.R == 0.0 && y[0] > 0.0 && y[0] < 1e-200) return finish(FlightEnd::time_limit);
         if (res.root_found() && s.obstacles) {
-            const std::size_t b = s.base_roots();
-            for (int i = 0; i < s.used; ++i) {
-                const bool touched = res.roots[b + 2 * i] < 0;
-                const bool grazed = res.roots[b + 2 * i + 1] > 0 &&
+            for (int i = 0; i < kObstacleSlots; ++i) {
+                if (!s.active[i]) continue;
+                const std::size_t k = s.slot_root(i);
+                const bool touched = res.roots[k] < 0;
+                const bool grazed = res.roots[k + 1] > 0 &&
                                     (s.position(y.data()) - s.centre[i]).squaredNorm() < s.reach2[i];
                 if (touched || grazed) {
                     FlightResult& out = finish(FlightEnd::deposit_contact);
@@ -424,7 +447,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         }
         t_prev = cv.t();
         std::copy(y.begin(), y.end(), y_prev.begin());
-        if (impl_->index) refresh(cv.t(), y);
+        if (res.root_found() && s.obstacles && res.roots[s.move_root()] < 0) refresh(y);
     }
 }
 

@@ -73,8 +73,9 @@ public:
     sundials::Method method() const;
     double max_time = 0.0;  // s; default 1e4 a_f / U0
     // Deposited particles to watch for (not owned; nullptr = none). With obstacles the flight is
-    // integrated in 3-D, steps are kept short enough that no obstacle is passed between two
-    // queries of the index, and up to kObstacleSlots nearest spheres are watched at a time.
+    // integrated in 3-D, the index is queried again wherever the particle could otherwise reach
+    // a sphere it does not watch (a root function), and up to kObstacleSlots nearest spheres are
+    // watched at a time. Cheap when the shape (2-D/3-D) does not change: call it per particle.
     void set_obstacles(const ObstacleIndex* index);
     static constexpr int kObstacleSlots = 16;
 
