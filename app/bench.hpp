@@ -22,4 +22,6 @@ int bench_flight(const BenchOptions& options);
 namespace fiberstick::app {
 // `fiberstick bench oblique`: time per oblique (3-D) impact against its error, and stuck particles to rest.
 int bench_oblique(const BenchOptions& options);
+// `fiberstick bench run`: particles per second of the default scene and the CPU split, at three contact tolerances.
+int bench_run(const BenchOptions& options, int repeat);
 }  // namespace fiberstick::app

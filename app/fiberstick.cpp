@@ -362,6 +362,12 @@ int main(int argc, char** argv) {
         "flight", "time per trajectory and phi error against run time (Kuwabara cell)");
     bench_flight_cmd->add_flag("--json", bench_opt.json, "print the table as JSON");
     bench_flight_cmd->add_option("--csv", bench_opt.csv, "also write the table to this CSV file");
+    CLI::App* bench_run_cmd = bench_cmd->add_subcommand(
+        "run", "particles per second of the default scene (accumulating and clean fiber) and the CPU split, at three contact tolerances");
+    int bench_repeat = 3;
+    bench_run_cmd->add_flag("--json", bench_opt.json, "print the table as JSON");
+    bench_run_cmd->add_option("--csv", bench_opt.csv, "also write the table to this CSV file");
+    bench_run_cmd->add_option("--repeat", bench_repeat, "runs per row (the median is shown)")->capture_default_str()->check(CLI::Range(1, 100));
 
     // fiberstick run / sweep (app/run_commands.cpp)
     app::RunOptions run_opt;
@@ -409,6 +415,7 @@ int main(int argc, char** argv) {
         if (*bench_oblique_cmd) return app::bench_oblique(bench_opt);
         if (*map_cmd) return cmd_map(map_json);
         if (*bench_flight_cmd) return app::bench_flight(bench_opt);
+        if (*bench_run_cmd) return app::bench_run(bench_opt, bench_repeat);
         if (*eff_cmd) return app::efficiency(eff_args.file, eff_args.overrides, eff_opt);
         if (*traj_cmd) return app::trajectory(traj_args.file, traj_args.overrides, y0, traj_csv);
         if (*run_cmd) return app::run(run_opt);

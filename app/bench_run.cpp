@@ -1,0 +1,121 @@
+// `fiberstick bench run`: the deposition run's speed on the built-in default scene, one thread:
+// particles per second per core and the CPU split between flight (with the deposit index
+// queries), impacts and deposit commits, for the accumulating run and for the clean fiber, at
+// three contact tolerances, with the run's statistics beside them (error against run time: the
+// change of eta and h against their 95 % intervals). The median of --repeat runs per row.
+#include "bench.hpp"
+
+#include "core/errors.hpp"
+#include "core/scene.hpp"
+#include "deposit/run.hpp"
+#include "run_commands.hpp"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+namespace fiberstick::app {
+
+namespace {
+
+struct Row {
+    std::string deposit;  // "accumulating" | "clean fiber"
+    double contact_rtol = 0, flight_rtol = 0;
+    double particles_per_second = 0;
+    double flight_us = 0, queries_us = 0, impact_us = 0, deposit_us = 0;  // CPU per particle
+    double flights_per_particle = 0, steps_per_flight = 0, impacts_per_particle = 0, steps_per_impact = 0;
+    deposit::Interval eta, h;
+    std::int64_t injected = 0;
+};
+
+Row measure(const std::string& label, const std::vector<std::string>& overrides, int repeat) {
+    const Scene scene = load_scene_string(default_scene_text(), "built-in default scene", overrides);
+    std::vector<Row> runs;
+    for (int i = 0; i < repeat; ++i) {
+        const deposit::RunResult r = deposit::run_deposition(scene);
+        if (!r.failure.empty() && !r.inlet_reached) throw NumericalError("bench run: " + r.failure);
+        const auto& t = r.timings;
+        const double n = double(r.counts.injected);
+        Row row;
+        row.deposit = label;
+        row.contact_rtol = scene.solver.contact.rtol, row.flight_rtol = scene.solver.flight.rtol;
+        row.particles_per_second = n / t.total;
+        row.flight_us = 1e6 * (t.flight - t.deposit_queries) / n, row.queries_us = 1e6 * t.deposit_queries / n;
+        row.impact_us = 1e6 * t.impact / n, row.deposit_us = 1e6 * t.deposit / n;
+        row.flights_per_particle = double(t.flights) / n;
+        row.steps_per_flight = double(t.flight_steps) / double(std::max<std::int64_t>(1, t.flights));
+        row.impacts_per_particle = double(r.counts.impacts) / n;
+        row.steps_per_impact =
+            double(t.full_model_steps + t.reduced_model_steps) / double(std::max<std::int64_t>(1, r.counts.impacts));
+        row.eta = r.eta, row.h = r.h, row.injected = r.counts.injected;
+        runs.push_back(row);
+    }
+    std::sort(runs.begin(), runs.end(), [](const Row& a, const Row& b) { return a.particles_per_second < b.particles_per_second; });
+    return runs[runs.size() / 2];
+}
+
+}  // namespace
+
+int bench_run(const BenchOptions& opt, int repeat) {
+    std::vector<Row> rows;
+    for (const bool accumulate : {true, false}) {
+        const std::string label = accumulate ? "accumulating" : "clean fiber";
+        for (const double rtol : {1e-6, 1e-8, 1e-10}) {
+            std::vector<std::string> set = {fmt::format("solver.contact.rtol={:g}", rtol)};
+            if (!accumulate) set.push_back("deposit.accumulate=false");
+            rows.push_back(measure(label, set, repeat));
+            std::cerr << fmt::format("  {} contact rtol {:g}: {:.0f} particles/s\n", label, rtol, rows.back().particles_per_second);
+        }
+    }
+    if (!opt.csv.empty()) {
+        std::ofstream out(opt.csv);
+        if (!out) throw InputError(fmt::format("bench run: cannot write --csv file '{}'", opt.csv));
+        out << "deposit,contact_rtol,flight_rtol,particles_per_second,flight_us,queries_us,impact_us,deposit_us,"
+               "flights_per_particle,steps_per_flight,impacts_per_particle,steps_per_impact,eta,eta_low,eta_high,h,h_low,h_high\n";
+        for (const Row& r : rows)
+            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g}\n",
+                               r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.flight_us, r.queries_us,
+                               r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight, r.impacts_per_particle,
+                               r.steps_per_impact, r.eta.value, r.eta.low, r.eta.high, r.h.value, r.h.low, r.h.high);
+    }
+    if (opt.json) {
+        nlohmann::json j = nlohmann::json::array();
+        for (const Row& r : rows)
+            j.push_back({{"deposit", r.deposit},
+                         {"contact_rtol", r.contact_rtol},
+                         {"flight_rtol", r.flight_rtol},
+                         {"particles_per_second", r.particles_per_second},
+                         {"cpu_us_per_particle",
+                          {{"flight", r.flight_us}, {"deposit_queries", r.queries_us}, {"impacts", r.impact_us}, {"deposit", r.deposit_us}}},
+                         {"flights_per_particle", r.flights_per_particle},
+                         {"steps_per_flight", r.steps_per_flight},
+                         {"impacts_per_particle", r.impacts_per_particle},
+                         {"steps_per_impact", r.steps_per_impact},
+                         {"eta", {{"value", r.eta.value}, {"ci95", {r.eta.low, r.eta.high}}}},
+                         {"h", {{"value", r.h.value}, {"ci95", {r.h.low, r.h.high}}}}});
+        std::cout << j.dump(2) << '\n';
+        return 0;
+    }
+    std::cout << fmt::format(
+        "fiberstick bench run: the built-in default scene ({} particles), one thread, median of {} runs per row;\n"
+        "CPU microseconds per injected particle (flight without / with the deposit index queries, impacts, deposit commits).\n\n",
+        rows.front().injected, repeat);
+    std::cout << fmt::format("{:>13} {:>8} {:>8} {:>12} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>9} {:>10}  {:<30} {}\n", "deposit",
+                             "contact", "flight", "particles/s", "flight", "queries", "impacts", "deposit", "flights/p",
+                             "steps/fl", "impacts/p", "steps/imp", "eta [95%]", "h");
+    for (const Row& r : rows)
+        std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>12.0f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
+                                 r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.flight_us, r.queries_us,
+                                 r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight, r.impacts_per_particle,
+                                 r.steps_per_impact, fmt::format("{:.4f} [{:.4f}, {:.4f}]", r.eta.value, r.eta.low, r.eta.high),
+                                 r.h.value);
+    std::cout << "\ntarget (issue 6): 10,000 particles/s per core on the default scene.\n";
+    return 0;
+}
+
+}  // namespace fiberstick::app
