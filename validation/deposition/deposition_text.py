@@ -30,7 +30,7 @@ def _label(r):
     return f"h(Ad) {r['tag']} = {g3(r['value'])}"
 
 
-def texts(eta_rows, peaks, had_rows, fits, pat_rows, out):
+def texts(eta_rows, peaks, had_rows, fits, pat_rows, out, fi=None):
     t = {}
     g0 = json.load(open(os.path.join(out, "gamma0.json")))
     if g0["blocked"]:
@@ -72,7 +72,7 @@ def texts(eta_rows, peaks, had_rows, fits, pat_rows, out):
 
     # eta(St) verdict details come from run's verdicts(); here the h(Ad) and pattern paragraphs
     names = {"U0": "U0 varied", "gamma": "γ varied", "d_p": "d_p varied", "all": "all three sweeps"}
-    fl = {k[0]: v for k, v in fits.items() if k[1] == "h<1"}
+    fl = {k[0]: v for k, v in fits.items() if k[1] == "h<1" and k[2] == "h"}
     parts = []
     for n in ("gamma", "U0", "d_p"):
         if n in fl:
@@ -95,37 +95,110 @@ def texts(eta_rows, peaks, had_rows, fits, pat_rows, out):
             coll.append(f"Ad = {ad:g}: " + ", ".join(f"{names[n]} {g3(v)}" for n, v in hs.items() if v is not None)
                         + f" (study {g3(0.0558 * ad ** (5 / 3))})")
     within = fa is not None and abs(fa["k"] - 5 / 3) <= 0.2
-    g = fl.get("gamma")
+    f1 = {k[0]: v for k, v in fits.items() if k[1] == "h<1" and k[2] == "h_1"}
+    f1s = {k[0]: v for k, v in fits.items() if k[1] == "h<0.3" and k[2] == "h_1"}
+    g, g1 = fl.get("gamma"), f1.get("gamma")
+
+    def kci(f):
+        return f"k = {f['k']:.2f} [{f['k_lo']:.2f}, {f['k_hi']:.2f}]"
+
+    k1_ok = g1 is not None and abs(g1["k"] - 5 / 3) <= 0.2
+    k1_ci_ok = g1 is not None and g1["k_lo"] >= 5 / 3 - 0.2 and g1["k_hi"] <= 5 / 3 + 0.2
+    # first impacts of the gamma sweep (kept runs) and v_c per gamma
+    mech = ""
+    if fi:
+        rcs = fi["recontacts"]
+        below = sum(r["first_below_vc"] for r in rcs)
+        sb = sum(r["stuck_first_below_vc"] for r in rcs)
+        above = sum(r["collided"] - r["first_below_vc"] for r in rcs)
+        sa = sum(r["stuck_first_above_vc"] for r in rcs)
+        cdf = dict(fi["cdf"])
+        vs = sorted(cdf)
+
+        def F(v):
+            return float(np.interp(math.log(v), [math.log(x) for x in vs], [cdf[x] for x in vs]))
+
+        vg = [r for r in fi["vcrit"] if r["h"] < 1 and r["h_first_contact"] > 0]
+        s_vc = np.polyfit(np.log([r["Ad"] for r in vg]), np.log([r["v_c"] for r in vg]), 1)[0] if len(vg) >= 2 else float("nan")
+        # every first impact is slower than this (the exact maximum, or the CDF grid's first point at F = 1)
+        vmax = fi.get("max_first_normal_speed") or min([v for v in vs if cdf[v] >= 1.0], default=None)
+        dev = [abs(r["h_first_contact"] / r["F_vc"] - 1) for r in vg if r["F_vc"] > 0]
+        mech = (
+            "(ii) *First contact*: the γ sweep holds the kinematics fixed — its first impacts are the same "
+            f"particles at every γ ({fi['first_impacts']} collided per point). Their normal impact speed has a "
+            + ("near-ballistic" if abs(fi["cdf_exponent"] - 2) <= 0.3 else "far from ballistic")
+            + " distribution at small v_n: F(v_n) = "
+            + ", ".join(f"{g3(F(v))} at {v:g}" for v in (0.02, 0.05, 0.1, 0.2, 0.3))
+            + f" m/s, a power law F ∝ v_n^{fi['cdf_exponent']:.2f} over {fi['cdf_fit'][0]:g}–{fi['cdf_fit'][1]:g} m/s "
+            "(ballistic impacts on a cylinder, v_n = U cos θ with a uniform impact parameter, give F ∝ v_n² at "
+            "small v_n)"
+            + (f"; every first impact is slower than {g3(vmax)} m/s (the particles slow down in the decelerating flow ahead of "
+               "the fiber; U0 = 1 m/s)" if vmax else "")
+            + ". Sticking at the first contact is the sharp threshold v_n < v_c: in the kept runs "
+            f"{sb} of {below} first contacts below v_c stuck and {sa} of {above} above it. Hence h_1 = F(v_c) "
+            f"(right panel; they agree within {100 * max(dev):.0f} % at every γ point with h < 1"
+            + f"), and with v_c ∝ Ad^{s_vc:.3f} along the sweep (`fiberstick vcrit`; 5/6 for JKR) "
+            f"h_1 ∝ Ad^({fi['cdf_exponent']:.2f}·{s_vc:.3f}) = Ad^{fi['cdf_exponent'] * s_vc:.2f}, against the "
+            f"study's 5/3 = 2·(5/6) for a ballistic F ∝ v_n². The fit gives " + (
+                f"{kci(g1)} for h_1 (γ varied; {kci(f1s['gamma'])} over h < 0.3)" if g1 and "gamma" in f1s else
+                (kci(g1) + " for h_1 (γ varied)" if g1 else "no h_1 fit (too few points)"))
+            + (f", {'within' if k1_ok else 'outside'} ±0.2 of 5/3"
+               + (" with its whole 95 % interval" if k1_ci_ok else "") if g1 else "") + ". ")
+    recon = ""
+    gr = sorted([r for r in had_rows if r["tag"] == "gamma" and r["h"] < 1 and r["captured"] > 0], key=lambda r: r["Ad"])
+    if gr:
+        recon = (
+            "(iii) *Re-contacts*: total h adds the particles that rebound from the first contact, near the front "
+            "of the fiber"
+            + (" (median position angle of the second contacts " + ", ".join(
+                f"{r['second_contact_angle_median']:.0f}°" for r in fi["recontacts"]) + " in the kept runs)" if fi else "")
+            + ", and are pushed back by the flow into a later, slower contact that sticks. The fraction of the "
+            "captures made at a contact ≥ 2 in the γ sweep: " + ", ".join(
+                f"{100 * r['recontact_fraction']:.0f} % at Ad {g3(r['Ad'])}" for r in gr)
+            + f" — h/h_1 = {g3(gr[0]['h'] / max(gr[0]['h_first_contact'], 1e-300))} at the smallest Ad and "
+            f"{g3(gr[-1]['h'] / max(gr[-1]['h_first_contact'], 1e-300))} at the largest below saturation. The "
+            "re-contacts add most where first-contact sticking is rare, so they flatten the curve: "
+            + (f"total h has {kci(g)} in the γ sweep" if g else "")
+            + (f", {'below' if g and g['k'] < g1['k'] else 'not below'} k_1." if g and g1 else ".") + " ")
+    def stk_range(n):
+        rs = [r for r in had_rows if r["tag"] == n]
+        return f"{g3(min(r['Stk'] for r in rs))}–{g3(max(r['Stk'] for r in rs))}" if rs else "–"
+
+    others = []
+    for n in ("U0", "d_p"):
+        if n in fl:
+            others.append(f"{names[n]}: h {kci(fl[n])}" + (f", h_1 {kci(f1[n])}" if n in f1 else ""))
     t["had_verdict"] = (
-        "**Not reproduced** as a universal law; partly reproduced in form. "
-        "(i) *Form*: in every sweep h rises as a power of Ad below a threshold and is exactly 1 above it — "
+        ("**Partly reproduced**: the study's exponent 5/3 is reproduced by sticking at the first contact in the γ "
+         "sweep, not by the total h, and neither the total-h law nor the prefactor is reproduced. "
+         if k1_ok else
+         "**Not reproduced**: not even sticking at the first contact in the γ sweep has the study's exponent "
+         "5/3 ± 0.2 (see (ii)); the total h and the prefactor are not reproduced either. ")
+        + "(i) *Form*: in every sweep h rises as a power of Ad below a threshold and is exactly 1 above it — "
         + "; ".join(thr) + " — so the model has the study's saturation, at Ad ≈ 8–13 for the 3 µm particle "
-        "instead of 5.65. (ii) *Exponent*: it depends on what is varied — " + "; ".join(parts) + ". "
-        + (f"The fit over all three sweeps gives k = {fa['k']:.2f} [{fa['k_lo']:.2f}, {fa['k_hi']:.2f}], "
-           f"c = {g3(fa['c'])} [{g3(fa['c_lo'])}, {g3(fa['c_hi'])}]"
+        "instead of 5.65. " + mech + recon
+        + "(iv) *Other sweeps*: " + "; ".join(others) + ". They change the kinematics, not only Ad. "
+        "deposition.md §2 gives (v_c/U0)² ∝ Ad^(5/3)·(ρ_p U0²/E)^(2/3), so even if h ∝ (v_c/U0)² held "
+        "exactly with a U0-independent distribution of v_n/U0, varying U0 brings the extra factor "
+        "U0^(4/3) ∝ Ad^(−2/3) and h ∝ Ad¹; the measured U0 exponents are "
+        + (", ".join(f"{q} {f['U0']['k']:.2f}" for q, f in (("h", fl), ("h_1", f1)) if "U0" in f) if "U0" in fl else "–")
+        + " (U0 also moves Stk over " + stk_range("U0") + ", which changes the distribution of v_n/U0 itself). Along the d_p sweep Stk grows (" + stk_range("d_p") + ") and R = d_p/d_f grows, so the particles hit faster "
+        "and more head-on while Ad only sees r_p, which steepens it. "
+        + (f"The fit of total h over all three sweeps gives k = {fa['k']:.2f} [{fa['k_lo']:.2f}, {fa['k_hi']:.2f}]"
            + (", inside ±0.2 of 5/3, but only as an average of incompatible sweeps: " if within else ", and ")
            + f"χ²/dof = {fa['chi2']:.0f}/{fa['dof']} rejects a single power law. " if fa else "")
-        + "(iii) *Collapse*: the sweeps do not fall onto one curve — h interpolated at the same Ad: "
-        + "; ".join(coll) + ". At fixed Ad the d_p sweep sticks up to an order of magnitude less than the "
-        "γ and U0 sweeps, because along it Stk grows (1.5 → 65) and R = d_p/d_f grows, so the particles hit "
-        "faster and more head-on, while Ad only sees r_p. "
-        + ("Some γ-sweep points rest on pooled engine failures (see *Numerical failures*); counting those as "
-           "held instead would raise h most at the smallest Ad and so lower the γ exponent further — the "
-           "rebound choice cannot be what keeps k below 5/3. "
+        + "(v) *Collapse*: the sweeps do not fall onto one curve — h interpolated at the same Ad: "
+        + "; ".join(coll) + ". "
+        + ((f"(vi) *Prefactor*: the first-contact fit of the γ sweep gives c_1 = {g3(g1['c'])} "
+            f"[{g3(g1['c_lo'])}, {g3(g1['c_hi'])}], {g3(0.0558 / g1['c'])}× below the study's 0.0558"
+            + (f" (total h: c = {g3(g['c'])}, {g3(0.0558 / g['c'])}× below)" if g else "") + ". ") if g1 else "")
+        + "The prefactor cannot be compared: it carries (ρ_p U0²/E)^(2/3) and the damping through v_c, and the "
+        "flow field through the normal-speed distribution F, and the study's Table 1 values, damping and flow "
+        "field were not recovered (deposition.md §1); each factor 2 in the Ad definition moves it by 2^(5/3) = 3.17. "
+        + ("Some γ-sweep points rest on pooled engine failures (see *Numerical failures*). "
            if any(r["failures"] > 0 for r in had_rows) else
-           "No particle of these sweeps met a numerical failure of the engine. ") +
-        "Why the exponent is not a constant 5/3 in this model: deposition.md §2 gives "
-        "(v_c/U0)² ∝ Ad^(5/3)·(ρ_p U0²/E)^(2/3), so even if h ∝ (v_c/U0)² held exactly, varying U0 brings the "
-        "extra factor U0^(4/3) ∝ Ad^(−2/3) and h ∝ Ad¹ — the measured U0 exponent "
-        + (f"{fl['U0']['k']:.2f}" if "U0" in fl else "–") + " is close to that. Only the γ sweep holds the "
-        "kinematics fixed; there h ∝ (v_c/U0)² would give k = 5/3, and the measured "
-        + (f"{g['k']:.2f}" if g else "–") + " says the fraction of impacts slower than v_c grows only like "
-        "(v_c/U0)^" + (f"{2 * g['k'] / (5 / 3):.2f}" if g else "–") + ": at Stk = 1.5 the normal impact speeds "
-        "are spread well below U0 (the deflected flow and the grazing impacts at the sides), so the "
-        "distribution of v_n/U0 near 0 is far from the ballistic one, and the tangential losses (sliding, "
-        "rolling) let some faster impacts stick as well. The study's prefactor depends on its Table 1 values, "
-        "damping and flow field (none recovered, deposition.md §1), so c cannot be compared either. "
-        "Nothing was tuned to approach the study's numbers.")
+           "No particle of these sweeps met a numerical failure of the engine. ")
+        + "Nothing was tuned to approach the study's numbers.")
 
     # patterns
     classes = {}
