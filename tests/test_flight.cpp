@@ -294,6 +294,41 @@ TEST(Flight, CrowdedDepositsGiveTheFirstContactOnTheLine) {
     EXPECT_GT(crowded, 10);  // the lines pass more spheres than there are slots
 }
 
+// A flight that starts touching (or just inside) a body and moves into it -- a rebound into the
+// crevice between two deposits -- meets that body at once; moving out, it flies on.
+TEST(Flight, StartingInContactAndMovingInIsAContactAtOnce) {
+    const auto flow = make_flow_field(flow_of(FlowModel::uniform), kFiber);
+    const double a = 0.5 * kFiber, R = 0.1, rp = R * a, ro = 0.15 * a;
+    ObstacleList deposit;
+    const Eigen::Vector3d c(-3.0 * a, 2.0 * a, 0.0);
+    deposit.spheres.push_back({c, ro, 5});
+    TrajectoryIntegrator fl(*flow, particle(1.0, R), tight(1e-9));
+    fl.set_obstacles(&deposit);
+    for (const double inside : {0.0, 1e-3}) {
+        FlightState s;
+        s.position = c + Eigen::Vector3d(-(rp + ro) * (1.0 - inside), 0.0, 0.0);  // upstream of the sphere
+        s.time = 1e-6;
+        s.velocity = Eigen::Vector3d(0.3 * kU, 0.0, 0.0);  // towards it
+        const FlightResult in = fl.fly(s);
+        ASSERT_EQ(in.end, FlightEnd::deposit_contact) << "overlap fraction " << inside;
+        EXPECT_EQ(in.obstacle.id, 5);
+        EXPECT_EQ(in.state.position, s.position);
+        EXPECT_EQ(in.state.time, s.time);
+        EXPECT_NEAR(in.normal_speed, 0.3 * kU, 1e-12);
+        s.velocity = Eigen::Vector3d(-0.3 * kU, 0.0, 0.0);  // away from it: the flow turns it round, it comes back
+        const FlightResult out = fl.fly(s);
+        EXPECT_GT(out.state.time, s.time);
+    }
+    // touching the fiber and moving in
+    FlightState f;
+    f.position = Eigen::Vector3d(-(a + rp) * (1.0 - 1e-9), 0.0, 0.0);  // (exactly touching is up to rounding)
+    f.velocity = Eigen::Vector3d(0.2 * kU, 0.0, 0.0);
+    const FlightResult on = fl.fly(f);
+    EXPECT_EQ(on.end, FlightEnd::fiber_contact);
+    EXPECT_EQ(on.state.time, 0.0);
+    EXPECT_NEAR(on.normal_speed, 0.2 * kU, 1e-12);
+}
+
 TEST(Flight, ContactsAreHandedToTheImpactEngine) {
     Scene sc;
     sc.source = "test";

@@ -312,7 +312,20 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     cv.reinit(t_prev, std::span<const double>(y0.data(), s.n));
     FlightResult r;
     r.method = impl_->method;
-    bool refining = false;  // re-flying the last step with small steps to find a grazing contact
+    // A closest approach inside the contact distance means a step crossed a surface twice: the
+    // step is flown again from its start with steps 16 times shorter, up to kRefinements times,
+    // before the closest approach itself is taken as the contact.
+    constexpr int kRefinements = 3;
+    int refinements = 0;
+    auto refine = [&]() {
+        if (refinements >= kRefinements) return false;
+        const double h = cv.t() - t_prev;
+        cv.reinit(t_prev, std::span<const double>(y_prev.data(), s.n));
+        cv.set_max_step(h / 16.0);
+        ++refinements;
+        r.grazing = true;
+        return true;
+    };
     long steps = 0;
     int root_restarts = 0;
     // Obstacles: the index is asked for the spheres within `reach` of the particle, and asked again
@@ -370,6 +383,36 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         impl_->clear_slots();
         refresh(std::span<const double>(y0.data(), s.n));
     }
+    // Starting in contact and moving in (a rebound that leaves the particle touching another
+    // body, e.g. in the crevice between two deposits): that contact comes at once. Its root
+    // function starts at or below zero, so integrating on would let the particle into the body.
+    {
+        const Eigen::Vector3d X = s.position(y0.data()), V = s.velocity(y0.data());
+        int first = -1;
+        double deepest = 0.0;
+        for (int i = 0; impl_->index && i < kObstacleSlots; ++i) {
+            if (!s.active[i]) continue;
+            const Eigen::Vector3d d = X - s.centre[i];
+            const double g = d.squaredNorm() - s.reach2[i];
+            if (g <= 0.0 && d.dot(V) < 0.0 && (first < 0 || g < deepest)) first = i, deepest = g;
+        }
+        const bool on_fiber = y0[0] <= s.R && y0[2] < 0.0;
+        if (first >= 0 || on_fiber) {
+            r.state = start;
+            r.grazing = false;
+            if (on_fiber) {
+                r.end = FlightEnd::fiber_contact;
+                r.normal = Eigen::Vector3d(-std::cos(y0[1]), std::sin(y0[1]), 0.0);
+                r.normal_speed = -y0[2] * U;
+            } else {
+                r.end = FlightEnd::deposit_contact;
+                r.normal = (X - s.centre[first]).normalized();
+                r.normal_speed = -U * V.dot(r.normal);
+                r.obstacle = impl_->slots[first];
+            }
+            return r;
+        }
+    }
     for (;;) {
         if (steps >= impl_->sol.max_steps)
             throw NumericalError(fmt::format(
@@ -409,12 +452,17 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         // t -> infinity (below the critical Stokes number); the gap is down to ~1e-200 a_f
         if (s.R == 0.0 && y[0] > 0.0 && y[0] < 1e-200) return finish(FlightEnd::time_limit);
         if (res.root_found() && s.obstacles) {
-            for (int i = 0; i < kObstacleSlots; ++i) {
+            bool refly = false;
+            for (int i = 0; i < kObstacleSlots && !refly; ++i) {
                 if (!s.active[i]) continue;
                 const std::size_t k = s.slot_root(i);
                 const bool touched = res.roots[k] < 0;
                 const bool grazed = res.roots[k + 1] > 0 &&
                                     (s.position(y.data()) - s.centre[i]).squaredNorm() < s.reach2[i];
+                if (grazed && !touched && refine()) {
+                    refly = true;
+                    break;
+                }
                 if (touched || grazed) {
                     FlightResult& out = finish(FlightEnd::deposit_contact);
                     const Eigen::Vector3d d = s.position(y.data()) - s.centre[i];
@@ -425,22 +473,15 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
                     return out;
                 }
             }
+            if (refly) continue;
         }
         if (res.root_found()) {
             if (res.roots[0] < 0) return finish(FlightEnd::fiber_contact);
             if (res.roots[1] > 0) {  // closest approach: below contact distance means a missed crossing
                 if (y[0] < s.R) {
-                    if (refining) {  // could not resolve the crossing: take the closest approach
-                        r.grazing = true;
-                        return finish(FlightEnd::fiber_contact);
-                    }
-                    // re-fly from the start of the step with steps small enough to see the crossing
-                    const double h = cv.t() - t_prev;
-                    cv.reinit(t_prev, std::span<const double>(y_prev.data(), s.n));
-                    cv.set_max_step(h / 16.0);
-                    refining = true;
-                    r.grazing = true;
-                    continue;
+                    if (refine()) continue;
+                    r.grazing = true;  // could not resolve the crossing: take the closest approach
+                    return finish(FlightEnd::fiber_contact);
                 }
             }
             if (s.cell ? res.roots[2] > 0 : (res.roots[2] > 0 || res.roots[3] > 0)) return finish(FlightEnd::outlet);
