@@ -312,6 +312,16 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     cv.reinit(t_prev, std::span<const double>(y0.data(), s.n));
     FlightResult r;
     r.method = impl_->method;
+    // the contact's outward normal and approach speed, at the normalised state y
+    auto fiber_contact_at = [&](const double* y) {
+        r.normal = Eigen::Vector3d(-std::cos(y[1]), std::sin(y[1]), 0.0);
+        r.normal_speed = -y[2] * U;
+    };
+    auto deposit_contact_at = [&](const double* y, int slot) {
+        r.normal = (s.position(y) - s.centre[slot]).normalized();
+        r.normal_speed = -U * s.velocity(y).dot(r.normal);
+        r.obstacle = impl_->slots[slot];
+    };
     // A closest approach inside the contact distance means a step crossed a surface twice: the
     // step is flown again from its start with steps 16 times shorter, up to kRefinements times,
     // before the closest approach itself is taken as the contact.
@@ -400,16 +410,9 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         if (first >= 0 || on_fiber) {
             r.state = start;
             r.grazing = false;
-            if (on_fiber) {
-                r.end = FlightEnd::fiber_contact;
-                r.normal = Eigen::Vector3d(-std::cos(y0[1]), std::sin(y0[1]), 0.0);
-                r.normal_speed = -y0[2] * U;
-            } else {
-                r.end = FlightEnd::deposit_contact;
-                r.normal = (X - s.centre[first]).normalized();
-                r.normal_speed = -U * V.dot(r.normal);
-                r.obstacle = impl_->slots[first];
-            }
+            r.end = on_fiber ? FlightEnd::fiber_contact : FlightEnd::deposit_contact;
+            if (on_fiber) fiber_contact_at(y0.data());
+            else deposit_contact_at(y0.data(), first);
             return r;
         }
     }
@@ -441,10 +444,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             r.state = to_state(cv.t(), y);
             const sundials::Stats st = cv.stats();
             r.steps = steps, r.rhs_evals = st.rhs_evals, r.root_evals = st.root_evals;
-            if (end == FlightEnd::fiber_contact) {
-                r.normal = Eigen::Vector3d(-std::cos(y[1]), std::sin(y[1]), 0.0);
-                r.normal_speed = -y[2] * U;
-            }
+            if (end == FlightEnd::fiber_contact) fiber_contact_at(y.data());
             return r;
         };
         if (res.status == sundials::Status::stop_time_reached) return finish(FlightEnd::time_limit);
@@ -465,10 +465,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
                 }
                 if (touched || grazed) {
                     FlightResult& out = finish(FlightEnd::deposit_contact);
-                    const Eigen::Vector3d d = s.position(y.data()) - s.centre[i];
-                    out.normal = d.normalized();
-                    out.normal_speed = -U * s.velocity(y.data()).dot(out.normal);
-                    out.obstacle = impl_->slots[i];
+                    deposit_contact_at(y.data(), i);
                     out.grazing = !touched;
                     return out;
                 }
