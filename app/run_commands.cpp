@@ -452,6 +452,10 @@ int run(const RunOptions& o) {
     j["stopped"] = r.inlet_reached ? nlohmann::json(r.failure) : nlohmann::json(nullptr);
     j["flight_method"] = r.flight_method;
     j["window"] = r.window;
+    if (scene.deposit.accumulate) {
+        j["window_coverage"] = r.window_coverage;
+        j["window_exceeded_at"] = r.window_exceeded_at < 0 ? nlohmann::json(nullptr) : nlohmann::json(r.window_exceeded_at);
+    }
     j["fiber_radius"] = r.deposit->fiber_radius();
     j["segment_length"] = r.deposit->segment_length();
     j["particle_radius"] = r.particle.radius;
@@ -509,6 +513,13 @@ int run(const RunOptions& o) {
                    stats.total > 0 ? 100.0 * double(stats.on_fiber) / double(stats.total) : 0.0,
                    100 * stats.deposit_capture_fraction);
     fmt::format_to(out, "pattern: {}\n  rule: {}\n", deposit::to_string(pattern), deposit::pattern_rule());
+    if (r.window_exceeded_at >= 0)
+        fmt::format_to(out,
+                       "NOTE: from particle {} on, the deposit reaches streamlines outside the seeding window (at most {:.3g} "
+                       "times its stream function): particles that would meet those deposits from outside are not injected, so "
+                       "phi and eta are those of the window and the outer deposit is under-fed (a wider injection.window, or "
+                       "fewer particles)\n",
+                       r.window_exceeded_at, r.window_coverage);
     fmt::format_to(out,
                    "time: {:.3g} s wall for the run ({:.4g} particles/s; CPU: flight {:.3g} s (of which deposit index "
                    "queries {:.3g} s), impacts {:.3g} s, deposit commits {:.3g} s; {} particles re-flown), {:.3g} s in all\n",

@@ -62,6 +62,30 @@ TEST(Run, HugeAdhesionGivesHOne) {
     EXPECT_EQ(r.counts.captured, r.counts.collided);
 }
 
+// The window diagnostic of an accumulating run: recomputed from the deposit's own positions (the
+// stream function of the outermost streamline that touches each deposit, over the window's).
+TEST(Run, WindowCoverageFollowsTheDeposit) {
+    const Scene s = scene({"injection.count=300", "injection.window=3e-6", "particle.surface_energy=2",
+                           "fiber.surface_energy=2", "flow.velocity=0.3"});
+    const deposit::RunResult r = deposit::run_deposition(s);
+    expect_conserved(r);
+    const auto flow = flight::make_flow_field(*s.flow, s.fiber->diameter);
+    double coverage = 0.0;
+    std::int64_t first = -1;
+    for (std::size_t k = 0; k < r.particles.size(); ++k) {
+        const auto& p = r.particles[k];
+        if (p.fate != deposit::Fate::captured) continue;
+        const Eigen::Vector2d xy = r.deposit->particles()[std::size_t(p.deposit_id)].position.head<2>();
+        const double c = (std::abs(flow->stream_function(xy)) + flow->sample(xy).velocity.norm() * s.particle.diameter) /
+                         (flow->velocity() * r.window);
+        coverage = std::max(coverage, c);
+        if (c > 1.0 && first < 0) first = std::int64_t(k);
+    }
+    EXPECT_NEAR(r.window_coverage, coverage, 1e-12 * coverage);
+    EXPECT_EQ(r.window_exceeded_at, first);
+    EXPECT_GT(r.window_coverage, 1.0);  // a 3 um window on a 20 um fiber: the deposit outgrows it
+}
+
 // No adhesion and an elastic contact (no dashpot, no friction): everything bounces off.
 TEST(Run, ElasticWithoutAdhesionGivesHZero) {
     Scene s = scene({"injection.count=300", "particle.surface_energy=0", "fiber.surface_energy=0",

@@ -406,6 +406,14 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             } else if (o.deposits) {
                 o.end.deposit_id = dep.add(o.rest, sh.particle.radius, o.parent);
                 added.push_back(o.end.deposit_id);
+                // the outermost streamline a particle can touch this deposit from, against the
+                // window's: beyond it, particles that would meet the deposit are never injected
+                const Eigen::Vector2d xy = o.rest.head<2>();
+                const double psi = std::abs(sh.flow->stream_function(xy)) +
+                                   sh.flow->sample(xy).velocity.norm() * 2.0 * sh.particle.radius;
+                const double coverage = psi / (sh.flow->velocity() * sh.window);
+                res.window_coverage = std::max(res.window_coverage, coverage);
+                if (coverage > 1.0 && res.window_exceeded_at < 0) res.window_exceeded_at = k;
                 if (o.parent < 0) ++c.captured_on_fiber;
                 else ++c.captured_on_deposit;
                 c.moving_at_time_limit += o.end.moving_at_time_limit;

@@ -91,6 +91,11 @@ struct RunResult {
     Interval phi, h, eta;                 // collision efficiency, sticking probability, eta = phi h
     Interval h_first_contact;             // captured at the first contact / collided (h counts later contacts too)
     double window = 0.0;                  // seeding half-width (upstream y), m
+    // Accumulating runs: the largest stream function |psi| + |u| 2 r_p from which a particle can
+    // touch a deposit, over the window's U0 window (> 1: the deposit has outgrown the window), and
+    // the first particle whose deposit took it above 1 (-1: never).
+    double window_coverage = 0.0;
+    std::int64_t window_exceeded_at = -1;
     double adhesion_parameter = 0.0;      // Ad = gamma / (rho_p U0^2 r_p)
     flight::ParticleInFlow particle;
     std::unique_ptr<Deposit> deposit;
