@@ -284,10 +284,11 @@ TEST(SweepCli, BadAxesExitTwoBeforeAnyRun) {
 // deposition.md section 5: deposits never overlap the fiber or each other beyond the contact overlap
 // that holds them, and a particle touches a deposit at centre distance r_p + r_d (the flight re-queries
 // its index before it can reach a sphere it does not watch; a post-stick roll stops at the bodies it
-// runs into).
+// runs into, in the contact episode as in the quasi-static model). 3000 particles: a dense deposit
+// whose crevices between deposits catch particles (before the fixes: overlaps up to 0.7 r_p).
 TEST(RunCli, DepositsDoNotOverlap) {
     const std::string dir = fresh_dir("overlap");
-    const CliRun r = run("run " + scene("default.toml") + " --set injection.count=500 --quiet --out " + dir);
+    const CliRun r = run("run " + scene("default.toml") + " --set injection.count=3000 --threads 2 --quiet --out " + dir);
     ASSERT_EQ(r.code, 0) << r.out;
     const auto s = summary(dir);
     const double L = s["segment_length"].get<double>(), rf = s["fiber_radius"].get<double>();
@@ -313,7 +314,7 @@ TEST(RunCli, DepositsDoNotOverlap) {
         for (std::size_t j = 0; j < i; ++j)
             worst = std::max(worst, (ps[i].r + ps[j].r - distance(ps[i].x, ps[i].y, ps[i].z, ps[j])) / ps[i].r);
     }
-    EXPECT_LT(worst, 0.01) << "largest overlap, in particle radii";
+    EXPECT_LT(worst, 0.005) << "largest overlap, in particle radii";
     const auto imp = lines(fs::path(dir) / "impacts.csv");
     int bad = 0, hits = 0;
     for (std::size_t i = 1; i < imp.size(); ++i) {

@@ -382,7 +382,7 @@ struct FullRun {
 
 template <class Law>
 FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& sol, double q_rupture,
-                 double d_stick, bool watch_turn) {
+                 double d_stick, bool watch_turn, std::span<const TargetGeometry> blockers) {
     // Hertz: the friction limits vanish with the normal force at touch and at separation, where
     // the stick-slip description degenerates (a limit ~q^6 against spring and dashpot forces
     // ~q^2); the tangential springs engage once F_ne exceeds 1e-6 of the impact force scale
@@ -442,7 +442,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
 
         // Candidate events in this step; the earliest wins.
         enum class Ev { none, rupture, turn, slide_slip, slide_stick, twist_slip, twist_stick, roll_slip, roll_stick, stick,
-                        engage, disengage };
+                        engage, disengage, block };
         Ev ev = Ev::none;
         double s_ev = ode.s();
         Vec y_ev = yb;
@@ -503,6 +503,18 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         if (hertz && engaged && ya[Q] > q_engage && yb[Q] <= q_engage) consider(Ev::disengage, ode.locate(Q, q_engage));
         if (adhesive && !out.stick_certain && ya[ED] < d_stick && yb[ED] >= d_stick)
             consider(Ev::stick, ode.locate(ED, d_stick));
+        // Stuck and rolling or sliding into a neighbouring body (the crevice between two deposits):
+        // the quasi-static model takes over there and stops the particle against both.
+        if (out.stick_certain) {
+            for (const TargetGeometry& b : blockers) {
+                auto gap = [&](const Vec& yy) {
+                    return height_above(b, P.x0 + P.L * yy.template segment<3>(X)) / (P.rp * P.L) - 1.0;
+                };
+                const double g0 = gap(ya), g1 = gap(yb);
+                if (g0 > 0.0 && g1 <= 0.0) consider(Ev::block, ode.locate_fn([&](const Vec& yy, const Vec&) { return gap(yy); }));
+                else if (g0 <= 0.0 && g1 < g0) consider(Ev::block, typename Ode::Located{ode.s_prev(), ya, ya});
+            }
+        }
 
         if (ev == Ev::none) {
             e0 = e1;
@@ -547,6 +559,11 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         }
         if (ev == Ev::rupture) {
             out.end = FullRun::End::rupture;
+            out.y = y_ev;
+            break;
+        }
+        if (ev == Ev::block) {
+            out.end = FullRun::End::quasi_static;
             out.y = y_ev;
             break;
         }
@@ -690,7 +707,7 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
     bool watch_turn = true;
     for (int phase = 0;; ++phase) {
         if (phase > 200) fail("more than 100 switches between the full and the reduced model", y, P);
-        const FullRun full = run_full<Law>(P, initial_modes(c), y, sol, fr.q_rupture, d_stick_phase, watch_turn);
+        const FullRun full = run_full<Law>(P, initial_modes(c), y, sol, fr.q_rupture, d_stick_phase, watch_turn, blockers);
         r.stats.full_steps += full.stats.steps, r.stats.full_rejected += full.stats.rejected;
         r.stats.rhs_evals += full.stats.rhs_evals;
         r.stats.slip_events += full.slip_events;
