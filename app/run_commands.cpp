@@ -239,7 +239,8 @@ json statistics_json(const deposit::DepositStatistics& s) {
 const std::vector<std::string>& approximations() {
     static const std::vector<std::string> a = {
         "deposits at rest are held fixed when hit by later particles (no restructuring, rolling or re-entrainment of an existing deposit)",
-        "dislodging hits (impulse above the hit deposit's adhesive binding energy) are counted, not applied",
+        "dislodging hits (the impulse's part pulling the hit deposit off its holder above the bond's adhesive binding "
+        "energy) are counted, not applied",
         "flow drag without wall corrections near the fiber or the deposits",
         "post-stick motion is resolved against the one surface the particle landed on",
         "spin relaxes by rotational Stokes drag between contacts",

@@ -62,6 +62,19 @@ TEST(Run, HugeAdhesionGivesHOne) {
     EXPECT_EQ(r.counts.captured, r.counts.collided);
 }
 
+// A hit pulls a held deposit off its holder only with the impulse's part along the holder's outward
+// normal: pressing it on, or pushing it sideways, never does; pulling does once the energy of that
+// part, J_n^2 / 2m, exceeds the binding energy.
+TEST(Run, DislodgingCountsTheImpulseAwayFromTheHolder) {
+    const double m = 2e-14, E = 1e-16;  // kg, J: J_n = sqrt(2 m E) = 2e-15 N s at the threshold
+    const Eigen::Vector3d out(0.0, 1.0, 0.0);
+    EXPECT_FALSE(deposit::pulls_off_holder(Eigen::Vector3d(0.0, -1e-12, 0.0), out, m, E));  // pressed on, hard
+    EXPECT_FALSE(deposit::pulls_off_holder(Eigen::Vector3d(1e-12, 0.0, 1e-12), out, m, E));  // sideways
+    EXPECT_FALSE(deposit::pulls_off_holder(Eigen::Vector3d(5e-13, 1.99e-15, 0.0), out, m, E));
+    EXPECT_TRUE(deposit::pulls_off_holder(Eigen::Vector3d(5e-13, 2.01e-15, 0.0), out, m, E));
+    EXPECT_TRUE(deposit::pulls_off_holder(Eigen::Vector3d(0.0, 1e-12, 0.0), out, m, E));
+}
+
 // The window diagnostic of an accumulating run: recomputed from the deposit's own positions (the
 // stream function of the outermost streamline that touches each deposit, over the window's).
 TEST(Run, WindowCoverageFollowsTheDeposit) {

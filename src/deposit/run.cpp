@@ -37,6 +37,11 @@ const char* adhesion_parameter_definition() {
            "arXiv:1511.02315)";
 }
 
+bool pulls_off_holder(const Vector3d& impulse, const Vector3d& out_of_holder, double mass, double binding_energy) {
+    const double pull = std::max(0.0, impulse.dot(out_of_holder));
+    return pull * pull / (2.0 * mass) > binding_energy;
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -94,7 +99,9 @@ struct Shared {
     impact::ContactSetup fiber_setup, deposit_setup;
     impact::TargetGeometry fiber;
     double window = 0.0, length = 0.0, spin_tau = 0.0;
-    double binding_energy = 0.0;  // of a deposit on its holder, J
+    // adhesive binding energy 1.542585 F_C delta_C (zero load to rupture) of a deposit on a
+    // deposit and on the fiber, J
+    double binding_energy = 0.0, fiber_binding_energy = 0.0;
 };
 
 // One particle's whole history against the deposit `dep` (read only).
@@ -213,9 +220,22 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         ev.restitution = rm.normal_restitution;
         if (rm.tangential_restitution) ev.tangential_restitution = *rm.tangential_restitution;
         if (on_deposit) {
-            // the impulse the held deposit would have taken, against its binding energy
-            const double J = sh.particle.mass * (r.exit.velocity - fr.state.velocity).norm();
-            ev.dislodging = J * J / (2.0 * sh.particle.mass) > sh.binding_energy;
+            // The impulse the held deposit would have taken. Only its part along the holder's
+            // outward normal at the deposit pulls the deposit off its holder (the rest presses it
+            // on, or rolls it round, its holder): that part's kinetic energy against the bond's.
+            const Vector3d J = -sh.particle.mass * (r.exit.velocity - fr.state.velocity);
+            const DepositedParticle& hit = dep.particles()[std::size_t(fr.obstacle.id)];
+            const Vector3d c = fr.obstacle.center;
+            Vector3d out_of_holder;
+            if (hit.parent < 0) {
+                out_of_holder = Vector3d(c.x(), c.y(), 0.0).normalized();
+            } else {
+                Vector3d holder = dep.particles()[std::size_t(hit.parent)].position;
+                holder.z() += sh.length * std::round((c.z() - holder.z()) / sh.length);  // the image next to c
+                out_of_holder = (c - holder).normalized();
+            }
+            ev.dislodging = pulls_off_holder(J, out_of_holder, sh.particle.mass,
+                                             hit.parent < 0 ? sh.fiber_binding_energy : sh.binding_energy);
         }
         out.impacts.push_back(ev);
         if (r.outcome == impact::ObliqueOutcome::rebound || r.outcome == impact::ObliqueOutcome::detached) {
@@ -285,6 +305,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
         sh.deposit_setup = impact::make_contact_setup(s2);
         const impact::ContactSetup& d = sh.deposit_setup;
         sh.binding_energy = 1.542585 * d.pull_off_force * d.critical_overlap;
+        sh.fiber_binding_energy = 1.542585 * sh.fiber_setup.pull_off_force * sh.fiber_setup.critical_overlap;
     }
     sh.fiber.kind = TargetKind::fiber;
     sh.fiber.point = Vector3d::Zero();

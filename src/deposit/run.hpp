@@ -4,7 +4,8 @@
 // rebound and fly on, or stick -> post-stick motion -> at rest as a deposit (or detached and
 // flying on, or leaving). Deposits at rest are held fixed when later particles hit them; a hit
 // whose impulse would give the hit deposit more kinetic energy than its adhesive binding energy
-// (1.542585 F_C delta_C, zero load to rupture) is counted as `dislodging`, not applied.
+// (1.542585 F_C delta_C, zero load to rupture) is counted as `dislodging`, not applied; only the
+// impulse's part that pulls the deposit away from its holder counts (pulls_off_holder).
 //
 // Determinism: particle k's seed depends on (seed, k) only, and the run has the semantics of
 // the sequential one for any number of threads: batches of particles fly in parallel against
@@ -107,6 +108,12 @@ struct RunResult {
     bool inlet_reached = false;           // the run stopped because the deposit grew out to the inlet
     std::string flight_method;            // "cvode_adams" | "cvode_bdf"
 };
+
+// Whether an impulse (N s) on a held deposit of this mass would pull it off its holder: the part
+// along the holder's outward normal at the deposit (unit vector; the rest presses the deposit on,
+// or rolls it round, its holder) carries more kinetic energy than the bond's binding energy (J).
+bool pulls_off_holder(const Eigen::Vector3d& impulse, const Eigen::Vector3d& out_of_holder, double mass,
+                      double binding_energy);
 
 // The adhesion parameter's definition, printed with every run (deposition.md section 2).
 const char* adhesion_parameter_definition();
