@@ -314,7 +314,10 @@ TEST(RunCli, DepositsDoNotOverlap) {
         for (std::size_t j = 0; j < i; ++j)
             worst = std::max(worst, (ps[i].r + ps[j].r - distance(ps[i].x, ps[i].y, ps[i].z, ps[j])) / ps[i].r);
     }
-    EXPECT_LT(worst, 0.005) << "largest overlap, in particle radii";
+    // (nm-scale overlaps remain where a particle stopped against a neighbour: the switch to the
+    // quasi-static model sets the overlap with its holder to the equilibrium one, moving the centre
+    // by the normal oscillation's amplitude; 0.01 r_p is 15 nm here)
+    EXPECT_LT(worst, 0.01) << "largest overlap, in particle radii";
     const auto imp = lines(fs::path(dir) / "impacts.csv");
     int bad = 0, hits = 0;
     for (std::size_t i = 1; i < imp.size(); ++i) {
