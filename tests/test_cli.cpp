@@ -1,4 +1,6 @@
 // The command-line tool end to end: exit codes, messages and output keys.
+#include "shell.hpp"
+
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <nlohmann/json.hpp>
@@ -17,13 +19,8 @@ struct CliRun {
 };
 
 CliRun run(const std::string& args) {
-    const std::string cmd = std::string(FIBERSTICK_BINARY) + " " + args + " 2>&1";
-    FILE* p = popen(cmd.c_str(), "r");
-    std::string out;
-    std::array<char, 4096> buf{};
-    while (p && fgets(buf.data(), buf.size(), p)) out += buf.data();
-    const int status = p ? pclose(p) : -1;
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+    const fiberstick::test::ShellRun r = fiberstick::test::run_shell(std::string(FIBERSTICK_BINARY) + " " + args + " 2>&1");
+    return {r.code, r.out};
 }
 
 std::string scene(const std::string& name) { return std::string(FIBERSTICK_SOURCE_DIR) + "/scenes/" + name; }

@@ -1,5 +1,7 @@
 // `fiberstick run` and `fiberstick sweep` end to end: outputs, conservation, thread independence,
 // input errors before any work, Ctrl-C. Small particle counts (the whole file runs in seconds).
+#include "shell.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -32,14 +34,8 @@ struct CliRun {
 
 CliRun run(const std::string& args) {
     const auto t0 = Clock::now();
-    const std::string cmd = std::string(FIBERSTICK_BINARY) + " " + args + " 2>&1";
-    FILE* p = popen(cmd.c_str(), "r");
-    std::string out;
-    std::array<char, 4096> buf{};
-    while (p && fgets(buf.data(), buf.size(), p)) out += buf.data();
-    const int status = p ? pclose(p) : -1;
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out,
-            std::chrono::duration<double>(Clock::now() - t0).count()};
+    const fiberstick::test::ShellRun r = fiberstick::test::run_shell(std::string(FIBERSTICK_BINARY) + " " + args + " 2>&1");
+    return {r.code, r.out, std::chrono::duration<double>(Clock::now() - t0).count()};
 }
 
 std::string scene(const std::string& name) { return std::string(FIBERSTICK_SOURCE_DIR) + "/scenes/" + name; }

@@ -12,6 +12,8 @@
 // underflow" on fast rebounds) stop a run at the failing particle; as in the validation script the
 // run is continued with a new seed and the failing particle counted as a collided rebound.
 // About 20-45 s in Release on 2 cores (the gamma sweep ~ 13-21 s of it; measured on a shared machine).
+#include "shell.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -49,13 +51,9 @@ fs::path scratch() {
 }
 
 std::string shell(const std::string& cmd, int* code) {
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    std::string out;
-    std::array<char, 4096> buf{};
-    while (p && fgets(buf.data(), buf.size(), p)) out += buf.data();
-    const int st = p ? pclose(p) : -1;
-    *code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    return out;
+    const fiberstick::test::ShellRun r = fiberstick::test::run_shell(cmd + " 2>&1");
+    *code = r.code;
+    return r.out;
 }
 
 // One clean-fiber point of the default scene with the given overrides, `n` particles, failures

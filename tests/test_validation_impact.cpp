@@ -8,6 +8,8 @@
 //  - e from fiberstick against LAMMPS: a small LAMMPS run (validation/impact/lammps_quick.py, the
 //    input of validation/peers/lammps/run, dt = 1e-11 and 1e-12 s, ~2 s) when `lmp` is installed,
 //    else GTEST_SKIP; and against the stored validation/peers/lammps/results.md (no LAMMPS needed).
+#include "shell.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <sys/wait.h>
@@ -32,15 +34,11 @@ struct CliRun {
 };
 
 CliRun shell(const std::string& cmd) {
-    FILE* p = popen(cmd.c_str(), "r");
-    std::string out;
-    std::array<char, 4096> buf{};
-    while (p && fgets(buf.data(), buf.size(), p)) out += buf.data();
-    const int status = p ? pclose(p) : -1;
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+    const fiberstick::test::ShellRun r = fiberstick::test::run_shell(cmd);
+    return {r.code, r.out};
 }
 
-CliRun fiberstick(const std::string& args) { return shell(std::string(FIBERSTICK_BINARY) + " " + args + " 2>&1"); }
+CliRun run_fiberstick(const std::string& args) { return shell(std::string(FIBERSTICK_BINARY) + " " + args + " 2>&1"); }
 
 std::string source(const std::string& rel) { return std::string(FIBERSTICK_SOURCE_DIR) + "/" + rel; }
 
@@ -96,7 +94,7 @@ double snap_on_energy() {
 }
 
 nlohmann::json vcrit(const Pair& p, const std::string& rule) {
-    const CliRun r = fiberstick("vcrit " + source(p.scene) + " --json --rtol 1e-10 --set contact.damping.alpha=0 --set contact.rupture=" + rule + p.sets());
+    const CliRun r = run_fiberstick("vcrit " + source(p.scene) + " --json --rtol 1e-10 --set contact.damping.alpha=0 --set contact.rupture=" + rule + p.sets());
     EXPECT_EQ(r.code, 0) << r.out;
     return nlohmann::json::parse(r.out);
 }
@@ -135,7 +133,7 @@ double fiberstick_e(double v, double alpha) {
     a << "impact " << source("validation/peers/lammps/scene.toml") << " --json --set impact.velocity=" << v
       << " --set solver.contact.rtol=1e-10";
     if (alpha > 0) a << " --set contact.damping.alpha=" << alpha;
-    const CliRun r = fiberstick(a.str());
+    const CliRun r = run_fiberstick(a.str());
     EXPECT_EQ(r.code, 0) << r.out;
     return nlohmann::json::parse(r.out)["restitution"].get<double>();
 }
@@ -212,7 +210,7 @@ TEST(ValidationImpact, UndampedRestitutionMatchesClosedForm) {
             a.precision(17);
             a << "restitution " << source(p.scene) << " --vmin " << 0.2 * vc << " --vmax " << 1000 * vc << " --points 60 --csv " << csv
               << " --set contact.damping.alpha=0 --set solver.contact.rtol=1e-10 --set contact.rupture=" << rule << p.sets();
-            const CliRun r = fiberstick(a.str());
+            const CliRun r = run_fiberstick(a.str());
             ASSERT_EQ(r.code, 0) << r.out;
             const auto rows = read_csv(csv);
             ASSERT_EQ(rows.size(), 60u);
