@@ -13,6 +13,7 @@ endfunction()
 
 fiberstick_test(test_scene fiberstick_core tomlplusplus::tomlplusplus)
 fiberstick_test(test_sundials fiberstick_numerics)
+fiberstick_test(test_serial_vector_ops fiberstick_numerics)
 fiberstick_test(test_dopri5 fiberstick_numerics Eigen3::Eigen)
 fiberstick_test(test_contact_laws fiberstick_impact)
 fiberstick_test(test_normal_impact fiberstick_impact)

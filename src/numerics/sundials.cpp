@@ -1,5 +1,7 @@
 #include "numerics/sundials.hpp"
 
+#include "numerics/serial_vector_ops.hpp"
+
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
@@ -51,6 +53,7 @@ Vector::Vector(std::size_t n, const Context& ctx)
     : Handle(created(N_VNew_Serial(index(n), ctx.get()), "N_VNew_Serial")),
       data_(N_VGetArrayPointer(get())),
       size_(n) {
+    detail::install_serial_ops(get());  // clones made by CVODE copy the table
     N_VConst(0.0, get());
 }
 
