@@ -2,6 +2,7 @@
 
 #include "core/errors.hpp"
 #include "numerics/dopri5.hpp"
+#include "numerics/small_solve.hpp"
 
 #include <Eigen/Dense>
 #include <fmt/format.h>
@@ -122,8 +123,7 @@ struct Model {
         // Unknown reactions r = (F_N, sliding (2), rolling (2), twisting); with m = r_p = 1:
         //   a = F_e + F_N n + F_s,   I alpha = T_e - n x F_s + M_r + M_t n,
         // each linear in r. The constraint rows (the centre stays on its surface; a stuck
-        // resistance keeps its relative velocity zero) give a 6x6 system; absent rows are identity.
-        using Mat6 = Eigen::Matrix<double, 6, 6>;
+        // resistance keeps its relative velocity zero) give up to 6 rows; absent reactions are zero.
         using Vec6 = Eigen::Matrix<double, 6, 1>;
         Vector3d fc[6], tc[6];  // force and torque per unit reaction
         for (int j = 0; j < 6; ++j) fc[j].setZero(), tc[j].setZero();
@@ -162,23 +162,26 @@ struct Model {
                 const double lim = a * (FN + 2.0 * s.FC), dlim = a + da * (FN + 2.0 * s.FC);
                 tc[0] -= k * dlim * n, t0 -= k * (lim - dlim * FN) * n;
             }
-            // rows: constraint(a, alpha) = target
-            Mat6 M = Mat6::Zero();
-            Vec6 rhs = Vec6::Zero();
-            auto row = [&](int k, const Vector3d& ca, const Vector3d& cal, double target) {
-                for (int j = 0; j < 6; ++j) M(k, j) = ca.dot(fc[j]) + cal.dot(tc[j]) / s.I;
-                rhs[k] = target - ca.dot(f0) - cal.dot(t0) / s.I;
+            // rows: constraint(a, alpha) = target, for the active reactions only (the others are
+            // zero: their columns and rows decouple), solved as one small dense block
+            int act[6], k = 0;
+            Vector3d ca[6], cal[6];
+            double target[6];
+            auto row = [&](int j, const Vector3d& a_row, const Vector3d& alpha_row, double t) {
+                act[k] = j, ca[k] = a_row, cal[k] = alpha_row, target[k] = t, ++k;
             };
             row(0, n, Vector3d::Zero(), -v.dot(e.ndot));
-            for (int i = 0; i < 2; ++i) {
-                if (stuck_s) row(1 + i, tb[i], -n.cross(tb[i]), tb[i].dot(Om.cross(e.ndot)));
-                else M(1 + i, 1 + i) = 1.0;
-                if (stuck_r) row(3 + i, Vector3d::Zero(), tb[i], e.Om_t * tb[i].dot(e.ndot));
-                else M(3 + i, 3 + i) = 1.0;
-            }
+            for (int i = 0; stuck_s && i < 2; ++i) row(1 + i, tb[i], -n.cross(tb[i]), tb[i].dot(Om.cross(e.ndot)));
+            for (int i = 0; stuck_r && i < 2; ++i) row(3 + i, Vector3d::Zero(), tb[i], e.Om_t * tb[i].dot(e.ndot));
             if (stuck_t) row(5, Vector3d::Zero(), n, -Om.dot(e.ndot));
-            else M(5, 5) = 1.0;
-            z = M.partialPivLu().solve(rhs);
+            double A[6][6], b[6];
+            for (int r = 0; r < k; ++r) {
+                for (int c = 0; c < k; ++c) A[r][c] = ca[r].dot(fc[act[c]]) + cal[r].dot(tc[act[c]]) / s.I;
+                b[r] = target[r] - ca[r].dot(f0) - cal[r].dot(t0) / s.I;
+            }
+            numerics::solve_small(A, b, k);
+            z.setZero();
+            for (int r = 0; r < k; ++r) z[act[r]] = b[r];
             const double change = std::abs(z[0] - FN);
             FN = z[0];
             e.acc = f0, e.alpha = t0;
