@@ -314,10 +314,10 @@ struct FullModel {
         d[LR] = g * e.Om_r.norm();
         d[LT] = g * std::abs(e.Om_t);
     }
-    void operator()(const Vec& y, Vec& f) const {
-        Eval e;
-        evaluate(y, e, &f);
-    }
+    // The last right-hand side's evaluation: after an accepted dopri5 step that is the state at
+    // the step's end (first-same-as-last), so the event checks need no evaluation of their own.
+    mutable Eval last{};
+    void operator()(const Vec& y, Vec& f) const { evaluate(y, last, &f); }
 };
 
 [[noreturn]] void fail(const char* why, const Vec& y, const Params& p) {
@@ -437,7 +437,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         FullModel<Law>& mdl = ode.rhs();
         const Vec& ya = ode.y_prev();
         const Vec& yb = ode.y();
-        mdl.evaluate(yb, e1, nullptr);
+        e1 = mdl.last;  // evaluated at yb by the step
         out.max_q = std::max(out.max_q, yb[Q]);
 
         // Candidate events in this step; the earliest wins.

@@ -206,8 +206,11 @@ struct Model {
         else if (m.twist == Res::slipping) e.Mt = -tsign * e.Mtc;
     }
 
+    // The last right-hand side's evaluation: after an accepted dopri5 step that is the state at
+    // the step's end (first-same-as-last), so the event checks need no evaluation of their own.
+    mutable State last{};
     void operator()(const Vec& y, Vec& f) const {
-        State e;
+        State& e = last;
         evaluate(y, e);
         const Vector3d v = y.segment<3>(V), Om = y.segment<3>(W);
         f.segment<3>(P) = v;
@@ -382,7 +385,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
                 ode.y()[T] * s.tr, target.point.x() + s.rp * ode.y()[P], target.point.y() + s.rp * ode.y()[P + 1],
                 target.point.z() + s.rp * ode.y()[P + 2], ode.y()[V] * vu, ode.y()[V + 1] * vu, ode.y()[V + 2] * vu));
         Model& mdl = ode.rhs();
-        mdl.evaluate(ode.y(), e1);
+        e1 = mdl.last;  // evaluated at ode.y() by the step
         // events of this step; the earliest wins
         enum class Ev { none, limit, stop, detach, time, block } ev = Ev::none;
         double s_ev = ode.s();
