@@ -295,6 +295,33 @@ TEST(ObliqueImpact, TwistingSlipDecaysSpinLinearly) {
     }
 }
 
+TEST(ObliqueImpact, RollingSlipStopsAtTheClosedFormAngle) {
+    // Rolling without slip at spin w0 about a tangent axis, sliding stuck: braked by
+    // the rolling limit M_rc = 4 F_C theta_c R (zero normal load) with the inertia about the
+    // contact point I + m r_p^2, so it stops after t = (I + m r^2) w0 / M_rc and the angle
+    // (I + m r^2) w0^2 / (2 M_rc). The quasi-static model stops a decelerating roll where it has
+    // at most 1e-6 rad left to go (quasi_static.cpp), so the angle falls short by no more than that.
+    const double theta_c = 0.01;
+    const Case k = make_case(kDamped + sliding(0.3) + rolling(theta_c) + kTight);
+    const double r = k.c.particle_radius, m = k.c.mass;
+    const double J = k.c.moment_of_inertia + m * r * r;
+    const double Mrc = 4.0 * k.c.pull_off_force * theta_c * k.c.radius;
+    for (double angle : {0.05, 2.0}) {
+        const double w0 = std::sqrt(2.0 * Mrc * angle / J);
+        ParticleState start = at_rest(k, Vector3d(w0, 0, 0));
+        start.velocity = r * start.spin.cross(Vector3d::UnitZ());  // rolling without slip on the flat (normal +z)
+        const ObliqueResult res = resolve_resting_contact(k.c, k.target, start, nullptr, k.sol);
+        EXPECT_TRUE(res.outcome == ObliqueOutcome::stick || res.outcome == ObliqueOutcome::stick_after_roll) << describe(res);
+        std::printf("[roll] angle %g: roll angle short by %.3e rad, stop time rel err %.3e\n", angle,
+                    angle - res.roll_angle, res.contact_time / (J * w0 / Mrc) - 1.0);
+        EXPECT_LE(res.roll_angle, angle * (1.0 + 1e-9)) << describe(res);
+        EXPECT_GE(res.roll_angle, angle - 2e-6) << describe(res);
+        // the kinetic energy of the last 1e-6 rad is taken by the projection at the stop, not by rolling
+        EXPECT_NEAR(res.energy.rolling / (0.5 * J * w0 * w0), 1.0, 1e-6 / angle + 1e-9) << describe(res);
+        EXPECT_LE(relative_residual(res), 1e-8) << describe(res);
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // 5. Static thresholds of a particle resting in its adhesive well under a constant load.
 namespace {

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 namespace fiberstick::impact {
@@ -231,25 +232,47 @@ double kinetic(const Vec& y, const Setup& s) {
     return 0.5 * y.segment<3>(V).squaredNorm() + 0.5 * s.I * y.segment<3>(W).squaredNorm();
 }
 
+// A relative motion counts as stopped below this speed (normalised, r_p / t_r): where it would
+// come to rest within kStopDistance (r_p for a slip, rad for a roll) at its present deceleration
+// along itself, and always below kStopSpeedFloor. A fading 2-D slip or roll whose velocity misses
+// zero turns its resistance round ever faster as it fades (the direction v/|v|): stopping it at
+// that speed, a sub-picometre motion for micrometre particles, spares the step control a creep
+// into that near-singularity (it cost two thirds of the steps rejected). Stopped motion is
+// projected to zero and its kinetic energy booked (projection loss).
+constexpr double kStopDistance = 1e-6, kStopSpeedFloor = 1e-6;
+double stop_speed(double rate) {  // rate: d speed / dt (< 0: decelerating)
+    return std::max(kStopSpeedFloor, std::sqrt(2.0 * kStopDistance * std::max(0.0, -rate)));
+}
+// d|v_s|/dt and d|Omega_r|/dt, without the turning of the normal (second order near a stop)
+double slip_rate(const State& e) {
+    const double v = e.vs.norm();
+    return v > 0.0 ? e.vs.dot(e.acc - e.acc.dot(e.n) * e.n - e.alpha.cross(e.n)) / v : 0.0;
+}
+double roll_rate(const State& e) {
+    const double w = e.Om_r.norm();
+    return w > 0.0 ? e.Om_r.dot(e.alpha) / w : 0.0;
+}
+double slip_stop_speed(const State& e) { return stop_speed(slip_rate(e)); }
+double roll_stop_speed(const State& e) { return stop_speed(roll_rate(e)); }
+
 // Mode choice at a (re)start: a resistance whose relative motion has stopped is stuck unless
 // its reaction would exceed its limit (then it slips against the reaction); moving ones slip.
 // Stuck relative velocities are set exactly to zero (a tiny impulse, booked as projection loss).
-void choose_modes(Model& model, Vec& y, const ContactSetup& c, double v_eps, double& projection_loss) {
+void choose_modes(Model& model, Vec& y, const ContactSetup& c, double& projection_loss) {
     const Setup& s = *model.S;
     State e;
     Modes& m = model.m;
     model.evaluate(y, e);
     const bool has_slide = c.sliding.has_value(), has_roll = c.rolling && s.adhesive, has_twist = c.twisting.has_value();
-    // stopped: below twice the slow-slip event's threshold (that event lands on v_eps itself)
-    const double stopped = 2.0 * v_eps;
-    m.slide = !has_slide ? Res::off : e.vs.norm() <= stopped ? Res::stuck : Res::slipping;
-    m.roll = !has_roll ? Res::off : e.Om_r.norm() <= stopped ? Res::stuck : Res::slipping;
-    m.twist = !has_twist ? Res::off : std::abs(e.Om_t) <= stopped ? Res::stuck : Res::slipping;
+    // stopped: below twice the slow-slip event's threshold (that event lands on it)
+    m.slide = !has_slide ? Res::off : e.vs.norm() <= 2.0 * slip_stop_speed(e) ? Res::stuck : Res::slipping;
+    m.roll = !has_roll ? Res::off : e.Om_r.norm() <= 2.0 * roll_stop_speed(e) ? Res::stuck : Res::slipping;
+    m.twist = !has_twist ? Res::off : std::abs(e.Om_t) <= 2.0 * kStopSpeedFloor ? Res::stuck : Res::slipping;
     if (m.slide == Res::slipping) m.slide_dir = e.vs.normalized();
     if (m.roll == Res::slipping) m.roll_dir = e.Om_r.normalized();
     if (m.twist == Res::slipping) m.twist_sign = e.Om_t > 0 ? 1.0 : -1.0;
     // relative motions that have stopped are set to zero below, also when their resistance
-    // then slips (it starts from rest, so a fading slip is not re-entered at v_eps)
+    // then slips (it starts from rest, so a fading slip is not re-entered at the stop speed)
     const bool stop_s = m.slide == Res::stuck, stop_r = m.roll == Res::stuck, stop_t = m.twist == Res::stuck;
     for (int iter = 0; iter < 8; ++iter) {
         model.evaluate(y, e);
@@ -326,23 +349,35 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     y.segment<3>(V) = start.velocity / vu;
     y.segment<3>(W) = start.spin * s.tr;
     const double t_end = max_time / s.tr;
-    const double v_eps = 1e-6;  // relative motion below this (in r_p / t_r) counts as stopped
+    const double v_eps = kStopSpeedFloor;  // at rest: every relative motion below this (r_p / t_r)
 
     QuasiStaticEnd out;
     Model model{&s, {}};
-    choose_modes(model, y, c, v_eps, out.projection_loss);
+    choose_modes(model, y, c, out.projection_loss);
     // an approximation at the nanometre scale: integrated at the post-stick tolerance
     const double rtol = std::max(sol.rtol, sol.post_stick_rtol);
     numerics::Dopri5Settings set{rtol, std::max(sol.atol, 1e-2 * rtol), sol.max_steps, 1e-3};
     numerics::Dopri5<N, Model> ode(model, set);
     // with bodies to run into, a step moves the particle at most 0.05 r_p, so no blocker is
     // crossed within one step unseen (the speed is re-read at every restart)
-    auto cap_step = [&](const Vec& yy) {
-        if (blockers.empty()) return;
-        const double speed = std::max(yy.segment<3>(V).norm(), yy.segment<3>(W).norm());
-        ode.set_max_step(speed > 0.0 ? 0.05 / speed : 0.0);
+    // A decelerating slip or roll: a step ends where the motion, decelerating as now, has fallen
+    // to half its stop speed, so the stop is found by its event in the next step rather than
+    // stepped across (the resistance's direction turns round near a stop that misses zero,
+    // and steps across it were rejected again and again).
+    auto cap_step = [&](const Vec& yy, const State* e) {
+        double cap = std::numeric_limits<double>::infinity();
+        if (!blockers.empty()) {
+            const double speed = std::max(yy.segment<3>(V).norm(), yy.segment<3>(W).norm());
+            if (speed > 0.0) cap = 0.05 / speed;
+        }
+        auto until_stop = [&](double speed, double rate, double stop) {
+            if (rate < 0.0 && speed > stop) cap = std::min(cap, (speed - 0.5 * stop) / -rate);
+        };
+        if (e && ode.rhs().m.slide == Res::slipping) until_stop(e->vs.norm(), slip_rate(*e), slip_stop_speed(*e));
+        if (e && ode.rhs().m.roll == Res::slipping) until_stop(e->Om_r.norm(), roll_rate(*e), roll_stop_speed(*e));
+        ode.set_max_step(std::isfinite(cap) ? cap : 0.0);
     };
-    cap_step(y);
+    cap_step(y, nullptr);
     ode.init(0.0, y);
 
     auto at_rest = [&](const Vec& yy, const Model& mdl) {
@@ -411,8 +446,8 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             auto g = [d](const State& ee) { return ee.vs.dot(d); };
             if (g(e0) > 0 && g(e1) <= 0) consider(Ev::stop, located(g));
             // a slip whose direction turns as it fades may never cross zero along d: it counts
-            // as stopped once below v_eps (the modes are then chosen afresh)
-            auto slow = [v_eps](const State& ee) { return ee.vs.norm() - v_eps; };
+            // as stopped once below the stop speed (the modes are then chosen afresh)
+            auto slow = [](const State& ee) { return ee.vs.norm() - slip_stop_speed(ee); };
             if (slow(e0) > 0 && slow(e1) <= 0) consider(Ev::stop, located(slow));
         }
         if (m.roll == Res::stuck) {
@@ -422,7 +457,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             const Vector3d d = m.roll_dir;
             auto g = [d](const State& ee) { return ee.Om_r.dot(d); };
             if (g(e0) > 0 && g(e1) <= 0) consider(Ev::stop, located(g));
-            auto slow = [v_eps](const State& ee) { return ee.Om_r.norm() - v_eps; };
+            auto slow = [](const State& ee) { return ee.Om_r.norm() - roll_stop_speed(ee); };
             if (slow(e0) > 0 && slow(e1) <= 0) consider(Ev::stop, located(slow));
         }
         if (m.twist == Res::stuck) {
@@ -445,7 +480,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
         }
         if (ev == Ev::none) {
             e0 = e1;
-            cap_step(ode.y());
+            cap_step(ode.y(), &e1);
             continue;
         }
         State e;
@@ -473,11 +508,11 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             else if (m.twist == Res::stuck)
                 mdl.m.twist = Res::slipping, mdl.m.twist_sign = e.Mt > 0 ? -1.0 : 1.0;
         } else {
-            choose_modes(mdl, y2, c, v_eps, out.projection_loss);
+            choose_modes(mdl, y2, c, out.projection_loss);
         }
-        cap_step(y2);
         ode.restart(s_ev, y2, ode.next_step());
         mdl.evaluate(ode.y(), e0);
+        cap_step(ode.y(), &e0);
         if (at_rest(ode.y(), mdl)) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);
     }
 }
