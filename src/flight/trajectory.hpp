@@ -77,7 +77,7 @@ public:
     // a sphere it does not watch (a root function), and up to kObstacleSlots nearest spheres are
     // watched at a time. Cheap when the shape (2-D/3-D) does not change: call it per particle.
     void set_obstacles(const ObstacleIndex* index);
-    static constexpr int kObstacleSlots = 4;
+    static constexpr int kObstacleSlots = 2;
 
 private:
     struct Impl;
