@@ -80,6 +80,7 @@ constexpr std::string_view kKeys[] = {
     "solver.contact.quasi_static_tolerance",
     "solver.contact.full_model_time",
     "solver.contact.post_stick_time",
+    "solver.contact.flow_expansion_radius",
     "solver.contact.method",
     "solver.contact.rtol",
     "solver.contact.atol",
@@ -183,6 +184,7 @@ constexpr Range kCriticalAngle{0.0, 1.0, false, true};
 constexpr Range kAngle{0.0, 90.0, true, false};
 constexpr Range kQuasiStaticTolerance{1e-16, 1e-2, true, true};
 constexpr Range kFullModelTime{1.0, 1e7, true, true};
+constexpr Range kFlowExpansionRadius{0.0, 1e-2, true, true};
 constexpr Range kStepChangeThreshold{1.0, 10.0, false, true};
 
 // ---------------------------------------------------------------------------------------------
@@ -805,6 +807,8 @@ Scene build_scene(const SceneReader& r, std::string source,
         r.number("solver.contact.quasi_static_tolerance", kQuasiStaticTolerance, sc.quasi_static_tolerance);
     sc.full_model_time = r.number("solver.contact.full_model_time", kFullModelTime, sc.full_model_time);
     sc.post_stick_time = r.number("solver.contact.post_stick_time", kPositive, sc.post_stick_time);
+    sc.flow_expansion_radius =
+        r.number("solver.contact.flow_expansion_radius", kFlowExpansionRadius, sc.flow_expansion_radius);
 
     auto& sf = s.solver.flight;
     sf.rtol = r.number("solver.flight.rtol", kRtol, sf.rtol);

@@ -146,6 +146,10 @@ struct ContactSolverSpec {
     double quasi_static_tolerance = 1e-3;
     double full_model_time = 50.0;
     double post_stick_time = 1e-3;
+    // The flow's load during a contact (fiberstick run): the fluid velocity from a first-order
+    // expansion of the field about a sample point, sampled again once the particle is farther
+    // than this from it (fiber radii; 0: the field is sampled at every evaluation).
+    double flow_expansion_radius = 1e-4;
 };
 
 // Flight tolerances act on positions scaled by the fiber radius and velocities by U0.

@@ -14,6 +14,7 @@
 #include <exception>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <thread>
 
 namespace fiberstick::deposit {
@@ -138,7 +139,11 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
             o.query_s = i.seconds();
         }
     } keep{index, out};
-    const flight::FlowLoad load(*sh.flow, sh.particle, scene.flow->viscosity);
+    const flight::FlowLoad exact_load(*sh.flow, sh.particle, scene.flow->viscosity);
+    const double expansion = scene.solver.contact.flow_expansion_radius * sh.flow->fiber_radius();
+    std::optional<flight::ExpandedFlowLoad> expanded;
+    if (expansion > 0.0) expanded.emplace(exact_load, expansion);
+    const impact::ExternalLoad& load = expanded ? static_cast<const impact::ExternalLoad&>(*expanded) : exact_load;
     for (;;) {
         const auto t0 = Clock::now();
         const flight::FlightResult fr = flight.fly(state);

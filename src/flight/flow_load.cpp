@@ -15,7 +15,12 @@ FlowLoad::FlowLoad(const FlowField& flow, const ParticleInFlow& particle, double
 
 impact::Load FlowLoad::at(double, const Eigen::Vector3d& x, const Eigen::Vector3d& v, const Eigen::Vector3d& omega) const {
     const FlowSample f = flow_->sample(Eigen::Vector2d(x.x(), x.y()));
-    const Eigen::Vector3d u(f.velocity.x(), f.velocity.y(), 0.0);
+    return with_fluid(f.velocity, f.vorticity, v, omega);
+}
+
+impact::Load FlowLoad::with_fluid(const Eigen::Vector2d& uf, double vorticity, const Eigen::Vector3d& v,
+                                  const Eigen::Vector3d& omega) const {
+    const Eigen::Vector3d u(uf.x(), uf.y(), 0.0);
     const Eigen::Vector3d rel = u - v;
     double factor = 1.0;
     if (p_.schiller_naumann) {
@@ -25,8 +30,28 @@ impact::Load FlowLoad::at(double, const Eigen::Vector3d& x, const Eigen::Vector3
     }
     impact::Load l;
     l.force = p_.mass * (factor / p_.relaxation_time) * rel + p_.mass * gravity_;
-    l.torque = rotational_drag_ * (Eigen::Vector3d(0.0, 0.0, 0.5 * f.vorticity) - omega);
+    l.torque = rotational_drag_ * (Eigen::Vector3d(0.0, 0.0, 0.5 * vorticity) - omega);
     return l;
+}
+
+ExpandedFlowLoad::ExpandedFlowLoad(const FlowLoad& exact, double radius) : exact_(&exact), radius2_(radius * radius) {}
+
+impact::Load ExpandedFlowLoad::at(double, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
+                                  const Eigen::Vector3d& omega) const {
+    const Eigen::Vector2d p(x.x(), x.y());
+    if (!have_ || (p - x0_).squaredNorm() > radius2_) {
+        const FlowField& f = exact_->flow();
+        s0_ = f.sample(p);
+        // the vorticity's gradient by forward differences over the radius: its error, |grad grad
+        // omega_f| radius / 2, times the distance keeps the vorticity second order as well
+        const double h = std::sqrt(radius2_);
+        grad_vorticity_ = Eigen::Vector2d(f.sample(p + Eigen::Vector2d(h, 0.0)).vorticity - s0_.vorticity,
+                                          f.sample(p + Eigen::Vector2d(0.0, h)).vorticity - s0_.vorticity) / h;
+        x0_ = p, have_ = true;
+        ++samples_;
+    }
+    const Eigen::Vector2d dx = p - x0_;
+    return exact_->with_fluid(s0_.velocity + s0_.gradient * dx, s0_.vorticity + grad_vorticity_.dot(dx), v, omega);
 }
 
 double spin_relaxation_time(const ParticleInFlow& p, double viscosity) {

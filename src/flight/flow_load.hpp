@@ -15,12 +15,42 @@ public:
     FlowLoad(const FlowField& flow, const ParticleInFlow& particle, double viscosity, double gravity_scale = 1.0);
     impact::Load at(double t, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
                     const Eigen::Vector3d& omega) const override;
+    // The load with the fluid's velocity u and vorticity given (x-y plane of the fiber).
+    impact::Load with_fluid(const Eigen::Vector2d& u, double vorticity, const Eigen::Vector3d& v,
+                            const Eigen::Vector3d& omega) const;
+    const FlowField& flow() const { return *flow_; }
 
 private:
     const FlowField* flow_;
     ParticleInFlow p_;
     double rotational_drag_;  // pi mu d^3
     Eigen::Vector3d gravity_;  // m/s^2
+};
+
+// The same load with the fluid velocity and vorticity from first-order Taylor expansions about a
+// sample point x0 (u(x0) + grad u(x0) (x - x0); the vorticity's gradient by forward differences
+// over the radius); the field is sampled again where the particle is farther than `radius` from
+// x0. During a contact the centre moves by nanometres while the right-hand side is evaluated
+// ~10^3 times, so this spares nearly every sample. Error: second order in the radius,
+// ~ (radius/a_f)^2 U0 in u and (radius/a_f)^2 U0/a_f in omega_f for the analytic fields (1e-8 of
+// the flow's own scales at the default 1e-4 a_f; tests/test_flow_load.cpp), against a drag and
+// flow torque that are themselves small parts of the contact's forces and torques.
+// Keeps a cache: one instance per thread (per particle in fiberstick run).
+class ExpandedFlowLoad final : public impact::ExternalLoad {
+public:
+    ExpandedFlowLoad(const FlowLoad& exact, double radius);  // radius in m, > 0
+    impact::Load at(double t, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
+                    const Eigen::Vector3d& omega) const override;
+    long samples() const { return samples_; }  // field samples taken so far
+
+private:
+    const FlowLoad* exact_;
+    double radius2_;
+    mutable bool have_ = false;
+    mutable Eigen::Vector2d x0_ = Eigen::Vector2d::Zero();
+    mutable FlowSample s0_{};
+    mutable Eigen::Vector2d grad_vorticity_ = Eigen::Vector2d::Zero();
+    mutable long samples_ = 0;
 };
 
 // Relaxation time of the spin under the rotational Stokes drag: I / (pi mu d^3) = rho d^2 / (60 mu).
