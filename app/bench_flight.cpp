@@ -17,6 +17,7 @@
 #include <cmath>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <vector>
 
 namespace fiberstick::app {
@@ -48,23 +49,33 @@ int bench_flight(const BenchOptions& opt) {
             TrajectoryIntegrator fl(*flow, p, sol);
             const double phi = limiting_trajectories(fl, *flow, std::max(1e-10, 0.01 * rtol)).phi;
             // seeds across the cell's upstream boundary: hits and misses
+            // Per seed the fastest of kTimings timings (each of min_seconds / kTimings): the machine
+            // is shared, and another job's load only ever adds time, so the fastest timing is the
+            // flight's own cost; the table gives the median of that over the seeds.
+            constexpr int kTimings = 5;
             std::vector<double> times;
-            long steps = 0, flights = 0;
+            long steps = 0;
             const double b = flow->inlet().y_max;
-            for (int k = 0; k < 41; ++k) {
+            constexpr int kSeeds = 41;
+            for (int k = 0; k < kSeeds; ++k) {
                 const FlightState start = inlet_state(*flow, flow->velocity() * b * (k / 20.0 - 1.0) * 0.98);
-                int n = 0;
-                const auto t0 = std::chrono::steady_clock::now();
-                double el = 0.0;
-                do {
-                    steps += fl.fly(start).steps;
-                    ++n, ++flights;
-                    el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-                } while (el < opt.min_seconds || n < 3);
-                times.push_back(1e6 * el / n);
+                steps += fl.fly(start).steps;  // deterministic: the same on every repetition
+                double best = std::numeric_limits<double>::infinity();
+                for (int rep = 0; rep < kTimings; ++rep) {
+                    int n = 0;
+                    const auto t0 = std::chrono::steady_clock::now();
+                    double el = 0.0;
+                    do {
+                        fl.fly(start);
+                        ++n;
+                        el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+                    } while (el < opt.min_seconds / kTimings || n < 3);
+                    best = std::min(best, 1e6 * el / n);
+                }
+                times.push_back(best);
             }
             std::sort(times.begin(), times.end());
-            rows.push_back({dp, rtol, times[times.size() / 2], phi, std::abs(phi - phi_ref), double(steps) / double(flights),
+            rows.push_back({dp, rtol, times[times.size() / 2], phi, std::abs(phi - phi_ref), double(steps) / kSeeds,
                             fl.method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams"});
             std::cerr << fmt::format("  d_p {:g} rtol {:g}: {:.3g} us\n", dp, rtol, times[times.size() / 2]);
         }
@@ -86,7 +97,8 @@ int bench_flight(const BenchOptions& opt) {
         return 0;
     }
     std::cout << "fiberstick bench flight: Kuwabara cell (solidity 0.05), 20 um fiber, U0 = 1 m/s, rho_p = 1050;\n"
-                 "median time per trajectory over 41 seeds across the cell; phi error against rtol 1e-12.\n\n";
+                 "per seed (41 across the cell) the fastest of 5 timings, the median over the seeds (the machine is shared:\n"
+                 "load from other jobs only adds time); steps per flight: mean over the seeds; phi error against rtol 1e-12.\n\n";
     std::cout << fmt::format("{:>8} {:>8} {:>12} {:>18} {:>12} {:>14} {:>12}\n", "d_p", "rtol", "integrator", "median µs/flight",
                              "steps/flight", "phi", "phi error");
     for (const Row& r : rows)

@@ -16,16 +16,27 @@ using Index = sunindextype;
 inline Index len(N_Vector v) { return NV_LENGTH_S(v); }
 inline double* dat(N_Vector v) { return NV_DATA_S(v); }
 
+// f(i) for i = 0 .. n-1 in order; the state sizes of the flight (4, 6) get loops of constant trip
+// count, which the compiler unrolls (the calls are made ~30 times per CVODE step).
+template <class F>
+inline void each(Index n, F&& f) {
+    switch (n) {
+        case 4: for (Index i = 0; i < 4; ++i) f(i); return;
+        case 6: for (Index i = 0; i < 6; ++i) f(i); return;
+        default: for (Index i = 0; i < n; ++i) f(i);
+    }
+}
+
 void axpy(double a, N_Vector x, N_Vector y) {  // y <- a x + y
     const Index n = len(x);
     const double* xd = dat(x);
     double* yd = dat(y);
     if (a == 1.0) {
-        for (Index i = 0; i < n; ++i) yd[i] += xd[i];
+        each(n, [&](Index i) { yd[i] += xd[i]; });
     } else if (a == -1.0) {
-        for (Index i = 0; i < n; ++i) yd[i] -= xd[i];
+        each(n, [&](Index i) { yd[i] -= xd[i]; });
     } else {
-        for (Index i = 0; i < n; ++i) yd[i] += a * xd[i];
+        each(n, [&](Index i) { yd[i] += a * xd[i]; });
     }
 }
 
@@ -36,46 +47,46 @@ void linear_sum(double a, N_Vector x, double b, N_Vector y, N_Vector z) {
     const double *xd = dat(x), *yd = dat(y);
     double* zd = dat(z);
     if (a == 1.0 && b == 1.0) {
-        for (Index i = 0; i < n; ++i) zd[i] = xd[i] + yd[i];
+        each(n, [&](Index i) { zd[i] = xd[i] + yd[i]; });
     } else if (a == 1.0 && b == -1.0) {
-        for (Index i = 0; i < n; ++i) zd[i] = xd[i] - yd[i];
+        each(n, [&](Index i) { zd[i] = xd[i] - yd[i]; });
     } else if (a == -1.0 && b == 1.0) {
-        for (Index i = 0; i < n; ++i) zd[i] = yd[i] - xd[i];
+        each(n, [&](Index i) { zd[i] = yd[i] - xd[i]; });
     } else if (a == 1.0) {
-        for (Index i = 0; i < n; ++i) zd[i] = (b * yd[i]) + xd[i];
+        each(n, [&](Index i) { zd[i] = (b * yd[i]) + xd[i]; });
     } else if (b == 1.0) {
-        for (Index i = 0; i < n; ++i) zd[i] = (a * xd[i]) + yd[i];
+        each(n, [&](Index i) { zd[i] = (a * xd[i]) + yd[i]; });
     } else if (a == -1.0) {
-        for (Index i = 0; i < n; ++i) zd[i] = (b * yd[i]) - xd[i];
+        each(n, [&](Index i) { zd[i] = (b * yd[i]) - xd[i]; });
     } else if (b == -1.0) {
-        for (Index i = 0; i < n; ++i) zd[i] = (a * xd[i]) - yd[i];
+        each(n, [&](Index i) { zd[i] = (a * xd[i]) - yd[i]; });
     } else if (a == b) {
-        for (Index i = 0; i < n; ++i) zd[i] = a * (xd[i] + yd[i]);
+        each(n, [&](Index i) { zd[i] = a * (xd[i] + yd[i]); });
     } else if (a == -b) {
-        for (Index i = 0; i < n; ++i) zd[i] = a * (xd[i] - yd[i]);
+        each(n, [&](Index i) { zd[i] = a * (xd[i] - yd[i]); });
     } else {
-        for (Index i = 0; i < n; ++i) zd[i] = (a * xd[i]) + (b * yd[i]);
+        each(n, [&](Index i) { zd[i] = (a * xd[i]) + (b * yd[i]); });
     }
 }
 
 void constant(double c, N_Vector z) {
     const Index n = len(z);
     double* zd = dat(z);
-    for (Index i = 0; i < n; ++i) zd[i] = c;
+    each(n, [&](Index i) { zd[i] = c; });
 }
 
 void prod(N_Vector x, N_Vector y, N_Vector z) {
     const Index n = len(x);
     const double *xd = dat(x), *yd = dat(y);
     double* zd = dat(z);
-    for (Index i = 0; i < n; ++i) zd[i] = xd[i] * yd[i];
+    each(n, [&](Index i) { zd[i] = xd[i] * yd[i]; });
 }
 
 void div(N_Vector x, N_Vector y, N_Vector z) {
     const Index n = len(x);
     const double *xd = dat(x), *yd = dat(y);
     double* zd = dat(z);
-    for (Index i = 0; i < n; ++i) zd[i] = xd[i] / yd[i];
+    each(n, [&](Index i) { zd[i] = xd[i] / yd[i]; });
 }
 
 void scale(double c, N_Vector x, N_Vector z) {
@@ -83,13 +94,13 @@ void scale(double c, N_Vector x, N_Vector z) {
     const double* xd = dat(x);
     double* zd = dat(z);
     if (z == x) {
-        for (Index i = 0; i < n; ++i) zd[i] *= c;
+        each(n, [&](Index i) { zd[i] *= c; });
     } else if (c == 1.0) {
-        for (Index i = 0; i < n; ++i) zd[i] = xd[i];
+        each(n, [&](Index i) { zd[i] = xd[i]; });
     } else if (c == -1.0) {
-        for (Index i = 0; i < n; ++i) zd[i] = -xd[i];
+        each(n, [&](Index i) { zd[i] = -xd[i]; });
     } else {
-        for (Index i = 0; i < n; ++i) zd[i] = c * xd[i];
+        each(n, [&](Index i) { zd[i] = c * xd[i]; });
     }
 }
 
@@ -97,28 +108,28 @@ void abs_value(N_Vector x, N_Vector z) {
     const Index n = len(x);
     const double* xd = dat(x);
     double* zd = dat(z);
-    for (Index i = 0; i < n; ++i) zd[i] = std::fabs(xd[i]);
+    each(n, [&](Index i) { zd[i] = std::fabs(xd[i]); });
 }
 
 void inv(N_Vector x, N_Vector z) {
     const Index n = len(x);
     const double* xd = dat(x);
     double* zd = dat(z);
-    for (Index i = 0; i < n; ++i) zd[i] = 1.0 / xd[i];
+    each(n, [&](Index i) { zd[i] = 1.0 / xd[i]; });
 }
 
 void add_const(N_Vector x, double b, N_Vector z) {
     const Index n = len(x);
     const double* xd = dat(x);
     double* zd = dat(z);
-    for (Index i = 0; i < n; ++i) zd[i] = xd[i] + b;
+    each(n, [&](Index i) { zd[i] = xd[i] + b; });
 }
 
 double dot(N_Vector x, N_Vector y) {
     const Index n = len(x);
     const double *xd = dat(x), *yd = dat(y);
     double sum = 0.0;
-    for (Index i = 0; i < n; ++i) sum += xd[i] * yd[i];
+    each(n, [&](Index i) { sum += xd[i] * yd[i]; });
     return sum;
 }
 
@@ -135,10 +146,10 @@ double weighted_square_sum(N_Vector x, N_Vector w) {
     const Index n = len(x);
     const double *xd = dat(x), *wd = dat(w);
     double sum = 0.0;
-    for (Index i = 0; i < n; ++i) {
+    each(n, [&](Index i) {
         const double p = xd[i] * wd[i];
         sum += p * p;
-    }
+    });
     return sum;
 }
 
@@ -175,7 +186,7 @@ double l1_norm(N_Vector x) {
     const Index n = len(x);
     const double* xd = dat(x);
     double sum = 0.0;
-    for (Index i = 0; i < n; ++i) sum += std::fabs(xd[i]);
+    each(n, [&](Index i) { sum += std::fabs(xd[i]); });
     return sum;
 }
 
@@ -183,7 +194,7 @@ void compare(double c, N_Vector x, N_Vector z) {
     const Index n = len(x);
     const double* xd = dat(x);
     double* zd = dat(z);
-    for (Index i = 0; i < n; ++i) zd[i] = std::fabs(xd[i]) >= c ? 1.0 : 0.0;
+    each(n, [&](Index i) { zd[i] = std::fabs(xd[i]) >= c ? 1.0 : 0.0; });
 }
 
 booleantype inv_test(N_Vector x, N_Vector z) {

@@ -1106,7 +1106,7 @@ def step_report(a):
         A("")
     A(f"**Trajectories** — `fiberstick bench flight --csv {W['flight_csv']}` ({W['flight_seconds']:.0f} s): Kuwabara "
       "cell (solidity 0.05), 20 µm fiber, U0 = 1 m/s, ρ_p = 1050 kg/m³; median time per trajectory over 41 seeds "
-      "across the cell; φ error against rtol 1e-12.")
+      "across the cell (per seed the fastest of 5 timings); φ error against rtol 1e-12.")
     A("")
     A("| integrator, d_p | rtol | median µs/trajectory | φ error |")
     A("|---|---|---|---|")
@@ -1117,8 +1117,9 @@ def step_report(a):
     A("")
     f8 = [float(r["median_time_us"]) for r in W["flight"] if r["setting"] == "rtol=1e-08"]
     A(f"Headline: {rng(f8, lambda x: '%.0f' % x)} µs per trajectory at rtol 1e-8 (5 µm and 1 µm spheres): the "
-      f"flight target ≤ 50 µs at rtol 1e-8 is {'met' if max(f8) <= 50 else '**NOT met**'} (README: ≈ 95 % of the "
-      "time is inside CVODE's own step; a dedicated one-step method is the planned fix).")
+      f"flight target ≤ 50 µs at rtol 1e-8 is {'met' if max(f8) <= 50 else '**NOT met**'} (per seed the fastest of 5 "
+      "timings, the median over 41 seeds; most of the rest is CVODE's own step, which Debian builds without "
+      "optimisation: README, Flight).")
     A("")
     # ---------------- stability
     A("### 1.5 Numerical stability")
