@@ -237,7 +237,7 @@ double kinetic(const Vec& y, const Setup& s) {
 // along itself, and always below kStopSpeedFloor. A fading 2-D slip or roll whose velocity misses
 // zero turns its resistance round ever faster as it fades (the direction v/|v|): stopping it at
 // that speed, a sub-picometre motion for micrometre particles, spares the step control a creep
-// into that near-singularity (default run: right-hand sides per post-stick run 435 -> 300).
+// into that near-singularity (default run: right-hand sides per post-stick run 435 -> 286).
 // Stopped motion is projected to zero and its kinetic energy booked (projection loss).
 constexpr double kStopDistance = 1e-6, kStopSpeedFloor = 1e-6;
 double stop_speed(double rate) {  // rate: d speed / dt (< 0: decelerating)
