@@ -4,7 +4,7 @@ target_include_directories(fiberstick_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fiberstick_core PUBLIC fiberstick_warnings PRIVATE tomlplusplus::tomlplusplus fmt::fmt)
 
 # numerics: the RAII layer around SUNDIALS and small dedicated integrators
-add_library(fiberstick_numerics numerics/sundials.cpp numerics/serial_vector_ops.cpp)
+add_library(fiberstick_numerics numerics/sundials.cpp numerics/serial_vector_ops.cpp numerics/dense_ops.cpp)
 target_include_directories(fiberstick_numerics PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fiberstick_numerics
   PUBLIC fiberstick_warnings SUNDIALS::cvode SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense

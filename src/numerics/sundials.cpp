@@ -1,5 +1,6 @@
 #include "numerics/sundials.hpp"
 
+#include "numerics/dense_ops.hpp"
 #include "numerics/serial_vector_ops.hpp"
 
 #include <cvode/cvode.h>
@@ -58,10 +59,14 @@ Vector::Vector(std::size_t n, const Context& ctx)
 }
 
 DenseMatrix::DenseMatrix(std::size_t rows, std::size_t cols, const Context& ctx)
-    : Handle(created(SUNDenseMatrix(index(rows), index(cols), ctx.get()), "SUNDenseMatrix")) {}
+    : Handle(created(SUNDenseMatrix(index(rows), index(cols), ctx.get()), "SUNDenseMatrix")) {
+    detail::install_dense_matrix_ops(get());
+}
 
 DenseLinearSolver::DenseLinearSolver(const Vector& y, const DenseMatrix& A, const Context& ctx)
-    : Handle(created(SUNLinSol_Dense(y.get(), A.get(), ctx.get()), "SUNLinSol_Dense")) {}
+    : Handle(created(SUNLinSol_Dense(y.get(), A.get(), ctx.get()), "SUNLinSol_Dense")) {
+    detail::install_dense_solver_ops(get());
+}
 
 CvodeMemory::CvodeMemory(Method method, const Context& ctx)
     : Handle(created(CVodeCreate(method == Method::bdf ? CV_BDF : CV_ADAMS, ctx.get()), "CVodeCreate")) {}
