@@ -305,6 +305,10 @@ TEST(SceneErrors, RangesOfEveryBoundedKey) {
                  {"solver.contact.atol = 0.0 is out of range: allowed (0, 0.01]"});
     expect_error("[solver.contact]\nmax_steps = 9\n",
                  {"solver.contact.max_steps = 9 is out of range: allowed [10, inf)"});
+    expect_error("[solver.contact]\nflow_expansion_radius = 0.02\n",
+                 {"solver.contact.flow_expansion_radius = 0.02 is out of range: allowed [0, 0.01]"});
+    expect_error("[solver.contact]\nflow_expansion_radius = -1e-4\n",
+                 {"solver.contact.flow_expansion_radius = -0.0001 is out of range: allowed [0, 0.01]"});
 }
 
 TEST(SceneErrors, BoundaryValuesAccepted) {
@@ -315,6 +319,9 @@ TEST(SceneErrors, BoundaryValuesAccepted) {
     EXPECT_DOUBLE_EQ(s.solver.contact.rtol, 1e-14);
     EXPECT_DOUBLE_EQ(s.solver.contact.atol, 1e-2);
     EXPECT_EQ(s.solver.contact.max_steps, 10);
+    EXPECT_EQ(parse("[solver.contact]\nflow_expansion_radius = 0\n").solver.contact.flow_expansion_radius, 0.0);
+    EXPECT_EQ(parse("[solver.contact]\nflow_expansion_radius = 1e-2\n").solver.contact.flow_expansion_radius, 1e-2);
+    EXPECT_EQ(parse("").solver.contact.flow_expansion_radius, 1e-4);  // the documented default
     EXPECT_DOUBLE_EQ(
         parse("[contact.damping]\nrestitution = 1\n").contact.damping->restitution.value_or(0),
         1.0);
