@@ -236,8 +236,8 @@ json statistics_json(const deposit::DepositStatistics& s) {
             {"per_dendrite", per}};
 }
 
-const std::vector<std::string>& approximations() {
-    static const std::vector<std::string> a = {
+std::vector<std::string> approximations(const Scene& scene) {
+    std::vector<std::string> a = {
         "deposits at rest are held fixed when hit by later particles (no restructuring, rolling or re-entrainment of an existing deposit)",
         "dislodging hits (the impulse's part pulling the hit deposit off its holder above the bond's adhesive binding "
         "energy) are counted, not applied",
@@ -245,6 +245,11 @@ const std::vector<std::string>& approximations() {
         "post-stick motion is resolved against the one surface the particle landed on",
         "spin relaxes by rotational Stokes drag between contacts",
     };
+    if (const double r = scene.solver.contact.flow_expansion_radius; r > 0.0)
+        a.push_back(fmt::format("during contacts the fluid velocity and vorticity come from first-order expansions about a "
+                                "point sampled again beyond {} fiber radii (solver.contact.flow_expansion_radius; "
+                                "errors ~ (radius/a_f)^2 of the flow's scales)",
+                                r));
     return a;
 }
 
@@ -431,7 +436,7 @@ int run(const RunOptions& o) {
     j["pattern"] = deposit::to_string(pattern);
     j["pattern_rule"] = deposit::pattern_rule();
     j["models"] = models_json(setup, scene.solver.contact);
-    j["approximations"] = approximations();
+    j["approximations"] = approximations(scene);
     j["scene"] = loaded.label;
     j["overrides"] = o.overrides;
     j["seed"] = scene.injection.seed;
