@@ -41,7 +41,7 @@ public:
     ExpandedFlowLoad(const FlowLoad& exact, double radius);  // radius in m, > 0
     impact::Load at(double t, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
                     const Eigen::Vector3d& omega) const override;
-    long samples() const { return samples_; }  // field samples taken so far
+    long samples() const { return samples_; }  // expansions made so far (3 field samples each)
 
 private:
     const FlowLoad* exact_;
