@@ -147,7 +147,7 @@ TEST(Flight, GrazingContactInsideOneStepIsFound) {
     TrajectoryIntegrator fl(*flow, particle(1.0, R), tight(1e-8));
     const FlightResult in = fl.fly(inlet_state(*flow, kU * (1 + R) * a * (1 - 1e-6)));
     EXPECT_EQ(in.end, FlightEnd::fiber_contact);
-    EXPECT_NEAR(in.state.position.head<2>().norm(), (1 + R) * a, 1e-6 * a);
+    EXPECT_NEAR(in.state.position.head<2>().norm(), (1 + R) * a, 1e-9 * a);  // the first crossing, not the closest approach
     const FlightResult out = fl.fly(inlet_state(*flow, kU * (1 + R) * a * (1 + 1e-6)));
     EXPECT_EQ(out.end, FlightEnd::outlet);
 }
@@ -235,7 +235,9 @@ TEST(Flight, DepositedParticlesAreHitAndGrazed) {
     EXPECT_NEAR(hit.normal_speed, kU, 1e-6 * kU);
     // just inside the contact distance in z (a graze), and just outside
     const double d = rp + ro;
-    EXPECT_EQ(fl.fly(start(3.0 * a, 0.2 * a + d * (1 - 1e-6))).end, FlightEnd::deposit_contact);
+    const FlightResult graze = fl.fly(start(3.0 * a, 0.2 * a + d * (1 - 1e-6)));
+    EXPECT_EQ(graze.end, FlightEnd::deposit_contact);
+    EXPECT_NEAR((graze.state.position - deposit.spheres[0].center).norm(), d, 1e-9 * a);  // at the surface
     EXPECT_EQ(fl.fly(start(3.0 * a, 0.2 * a + d * (1 + 1e-6))).end, FlightEnd::outlet);
     // the fiber is still there behind, and the other sphere is hit too
     EXPECT_EQ(fl.fly(start(0.0, 0.0)).end, FlightEnd::fiber_contact);
@@ -279,7 +281,7 @@ TEST(Flight, CrowdedDepositsGiveTheFirstContactOnTheLine) {
                 if (x < first_x) first_x = x, first_id = o.id;
             }
         }
-        crowded += near > TrajectoryIntegrator::kObstacleSlots;
+        crowded += near > 2;
         const FlightResult r = fl.fly(s);
         if (first_id < 0) {
             EXPECT_NE(r.end, FlightEnd::deposit_contact) << "line " << k << " hits sphere " << r.obstacle.id;
@@ -291,7 +293,7 @@ TEST(Flight, CrowdedDepositsGiveTheFirstContactOnTheLine) {
         EXPECT_NEAR(r.state.position.x(), first_x, 1e-6 * a) << "line " << k;
     }
     EXPECT_GT(hits, 20);
-    EXPECT_GT(crowded, 10);  // the lines pass more spheres than there are slots
+    EXPECT_GT(crowded, 10);  // the lines pass several spheres at once
 }
 
 // A flight that starts touching (or just inside) a body and moves into it -- a rebound into the

@@ -163,6 +163,36 @@ TEST_P(ByMethod, OneStepModeAdvancesMonotonically) {
     EXPECT_EQ(cv.stats().steps, steps);
 }
 
+// The interpolant inside the last step (CVodeGetDky) follows the closed form, its first
+// derivative is the right-hand side, and its ends are the step's states.
+TEST_P(ByMethod, InterpolantInsideTheLastStepFollowsTheClosedForm) {
+    Oscillator sys;
+    fs::Cvode cv(sys, GetParam());
+    cv.set_tolerances(1e-10, 1e-12);
+    const std::array y0{1.0, 0.0};
+    cv.reinit(0.0, y0);
+    std::array<double, 2> y{}, dy{};
+    for (int i = 0; i < 40; ++i) {
+        const double t0 = cv.t();
+        ASSERT_EQ(cv.step(10.0).status, fs::Status::reached);
+        const double t1 = cv.t();
+        EXPECT_GT(cv.next_step(), 0.0);
+        cv.dky(t1, 0, y);
+        EXPECT_EQ(y[0], cv.state()[0]);
+        for (double f : {0.0, 0.3, 0.7}) {
+            const double t = t0 + f * (t1 - t0);
+            cv.dky(t, 0, y);
+            cv.dky(t, 1, dy);
+            EXPECT_NEAR(y[0], std::cos(sys.w * t), 1e-7) << t;
+            EXPECT_NEAR(dy[0], y[1], 1e-6) << t;                       // x' = v
+            EXPECT_NEAR(dy[1], -sys.w * sys.w * y[0], 1e-6) << t;     // v' = -w^2 x
+        }
+    }
+    std::array<double, 1> wrong{};
+    EXPECT_THROW(cv.dky(cv.t(), 0, wrong), std::invalid_argument);
+    EXPECT_THROW(cv.dky(cv.t() + 1.0, 0, y), fs::CvodeError);  // outside the last step
+}
+
 TEST(Sundials, FallingBallRootAtClosedForm) {
     Ball sys;
     fs::Cvode cv(sys);

@@ -68,18 +68,17 @@ struct FlightSystem final : sundials::OdeSystem {
     double R = 0.0;           // contact at s = R
     bool cell = true;
     double s_exit = 0.0, x_exit = 0.0, y_exit2 = 0.0;
-    // obstacle slots (normalised centres and contact distances R + r_i); empty slots never cross
+    // Obstacles: every deposited sphere within the query reach of the last query point, as
+    // normalised centres and squared contact distances (R + r_i)^2. One root function watches
+    // them all (their smallest squared clearance); closest approaches and the query's range are
+    // checked at the steps' ends (TrajectoryIntegrator::fly).
     bool obstacles = false;
-    // the last query of the obstacle index: a root when the particle has moved `requery` from it
     Eigen::Vector3d query_point = Eigen::Vector3d::Zero();
-    double requery2 = 0.0;
-    std::array<bool, TrajectoryIntegrator::kObstacleSlots> active{};
-    std::array<Eigen::Vector3d, TrajectoryIntegrator::kObstacleSlots> centre{};
-    std::array<double, TrajectoryIntegrator::kObstacleSlots> reach2{};
-    std::size_t base_roots() const { return cell ? 3 : 4; }
-    // with obstacles: the movement root, then per slot contact and closest approach
-    std::size_t move_root() const { return base_roots(); }
-    std::size_t slot_root(int i) const { return base_roots() + 1 + 2 * std::size_t(i); }
+    std::vector<Eigen::Vector3d> centre;
+    std::vector<double> reach2;
+    // g0: contact with the fiber; then the exits; then the obstacles' contact
+    std::size_t base_roots() const { return cell ? 2 : 3; }
+    std::size_t obstacle_root() const { return base_roots(); }
 
     std::size_t size() const override { return n; }
 
@@ -166,10 +165,7 @@ struct FlightSystem final : sundials::OdeSystem {
         w[3] = 1.0 / (rtol * std::abs(y[3]) + atol);
         for (std::size_t i = 4; i < n; ++i) w[i] = 1.0 / (rtol * std::abs(y[i]) + atol);
     }
-    // g0: gap to contact (downward); g1: radial velocity (closest approach, upward); g2, g3: exits
-    std::size_t root_count() const override {
-        return base_roots() + (obstacles ? 1 + 2 * TrajectoryIntegrator::kObstacleSlots : 0);
-    }
+    std::size_t root_count() const override { return base_roots() + (obstacles ? 1 : 0); }
     Eigen::Vector3d position(const double* y) const {
         const double rho = 1.0 + y[0];
         return Eigen::Vector3d(-rho * std::cos(y[1]), rho * std::sin(y[1]), n == 6 ? y[4] : 0.0);
@@ -178,32 +174,30 @@ struct FlightSystem final : sundials::OdeSystem {
         const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
         return Eigen::Vector3d(-y[2] * c + rho * y[3] * sn, y[2] * sn + rho * y[3] * c, n == 6 ? y[5] : 0.0);
     }
-    void roots(double, const double* y, double* g) override {
-        if (obstacles) {  // movement (downward); per slot: contact (downward) and closest approach (upward)
-            const Eigen::Vector3d X = position(y), V = velocity(y);
-            g[move_root()] = requery2 - (X - query_point).squaredNorm();
-            for (int i = 0; i < TrajectoryIntegrator::kObstacleSlots; ++i) {
-                const std::size_t k = slot_root(i);
-                if (active[i]) {
-                    const Eigen::Vector3d d = X - centre[i];
-                    g[k] = d.squaredNorm() - reach2[i];
-                    g[k + 1] = d.dot(V);
-                } else {
-                    g[k] = 1.0;
-                    g[k + 1] = -1.0;
-                }
+    // Smallest |X - c_i|^2 - (R + r_i)^2 over the watched spheres, capped at 1 (a_f^2): negative
+    // inside a contact distance; continuous as the nearest sphere changes.
+    double obstacle_clearance(const Eigen::Vector3d& X, std::size_t* nearest = nullptr) const {
+        double g = 1.0;
+        for (std::size_t i = 0; i < centre.size(); ++i) {
+            const double gi = (X - centre[i]).squaredNorm() - reach2[i];
+            if (gi < g) {
+                g = gi;
+                if (nearest) *nearest = i;
             }
         }
+        return g;
+    }
+    void roots(double, const double* y, double* g) override {
         g[0] = y[0] - R;
-        g[1] = y[2];
         if (cell) {
-            g[2] = y[0] - s_exit;
+            g[1] = y[0] - s_exit;
         } else {
             const double rho = 1.0 + y[0];
-            g[2] = -rho * std::cos(y[1]) - x_exit;
+            g[1] = -rho * std::cos(y[1]) - x_exit;
             const double Y = rho * std::sin(y[1]);
-            g[3] = Y * Y - y_exit2;
+            g[2] = Y * Y - y_exit2;
         }
+        if (obstacles) g[obstacle_root()] = obstacle_clearance(position(y));
     }
 };
 
@@ -215,18 +209,16 @@ struct TrajectoryIntegrator::Impl {
     std::unique_ptr<sundials::Cvode> cv;
     sundials::Method method;
     const ObstacleIndex* index = nullptr;
-    std::vector<SphereObstacle> found, entering;
-    std::array<SphereObstacle, kObstacleSlots> slots{};  // id < 0: empty
-    void clear_slots() {
-        slots.fill(SphereObstacle{});
-        sys.active.fill(false);
+    std::vector<SphereObstacle> watched;  // parallel to sys.centre
+    std::vector<double> approach;         // (X - c_i) . V of each watched sphere at the last step's end
+    std::array<double, 6> y_work{};       // interpolated states (closest approaches)
+    void clear_watched() {
+        watched.clear(), approach.clear();
+        sys.centre.clear(), sys.reach2.clear();
     }
-    std::array<int, 5 + 2 * kObstacleSlots> dirs{};
     void setup_roots() {
-        dirs.fill(0);
-        dirs[0] = -1, dirs[1] = +1, dirs[2] = +1, dirs[3] = +1;
-        dirs[sys.move_root()] = -1;
-        for (int i = 0; i < kObstacleSlots; ++i) dirs[sys.slot_root(i)] = -1, dirs[sys.slot_root(i) + 1] = +1;
+        std::array<int, 4> dirs{-1, +1, +1, 0};  // contact downward, exits upward
+        dirs[sys.obstacle_root()] = -1;          // (the obstacles' contact, when watched)
         cv->set_root_directions(std::span<const int>(dirs.data(), sys.root_count()));
     }
 };
@@ -236,7 +228,7 @@ void TrajectoryIntegrator::set_obstacles(const ObstacleIndex* index) {
     m.index = index;
     FlightSystem& s = m.sys;
     const std::size_t n = (index || s.p.gravity_hat.z() != 0.0) ? 6 : 4;
-    m.clear_slots();
+    m.clear_watched();
     // same shape (state size, root functions): keep the integrator, whose creation costs far
     // more than a flight (set per particle by the deposition run)
     if (s.obstacles == (index != nullptr) && s.n == n) return;
@@ -317,97 +309,60 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         r.normal = Eigen::Vector3d(-std::cos(y[1]), std::sin(y[1]), 0.0);
         r.normal_speed = -y[2] * U;
     };
-    auto deposit_contact_at = [&](const double* y, int slot) {
-        r.normal = (s.position(y) - s.centre[slot]).normalized();
+    auto deposit_contact_at = [&](const double* y, std::size_t i) {
+        r.normal = (s.position(y) - s.centre[i]).normalized();
         r.normal_speed = -U * s.velocity(y).dot(r.normal);
-        r.obstacle = impl_->slots[slot];
-    };
-    // A closest approach inside the contact distance means a step crossed a surface twice: the
-    // step is flown again from its start with steps 16 times shorter, up to kRefinements times,
-    // before the closest approach itself is taken as the contact.
-    constexpr int kRefinements = 3;
-    int refinements = 0;
-    auto refine = [&]() {
-        if (refinements >= kRefinements) return false;
-        const double h = cv.t() - t_prev;
-        cv.reinit(t_prev, std::span<const double>(y_prev.data(), s.n));
-        cv.set_max_step(h / 16.0);
-        ++refinements;
-        r.grazing = true;
-        return true;
+        r.obstacle = impl_->watched[i];
     };
     long steps = 0;
     int root_restarts = 0;
-    // Obstacles: the index is asked for the spheres within `reach` of the particle, and asked again
-    // where the particle has moved 0.9 (reach - R) from there (a root function, located exactly),
-    // so no sphere it could touch (clearance above reach: a move of reach - R) is ever missing
-    // from the slots; no step is capped. When more spheres are in reach than there are slots, the
-    // next query comes where the particle has covered 0.9 of its clearance to the nearest sphere
-    // left out.
-    // The slots change only at a root return or before the first step, where CVODE evaluates
-    // every root function afresh at the next call (its glo), so no restart is needed. Spheres keep
-    // their slots while watched (their roots' history stays valid as well).
-    const double reach = 0.5 + 4.0 * s.R;  // a_f
-    const double safe = 0.9;               // fraction of the clearance covered before the next query
-    auto refresh = [&](std::span<const double> y) {
-        Impl& m = *impl_;
-        const Eigen::Vector3d X = s.position(y.data());
-        m.found.clear();
-        m.index->near(X * a, reach * a, m.found);
-        auto clearance = [&](const SphereObstacle& p) { return (p.center - X * a).norm() - p.radius; };
-        std::sort(m.found.begin(), m.found.end(), [&](const SphereObstacle& p, const SphereObstacle& q) {
-            const double cp = clearance(p), cq = clearance(q);
-            return cp < cq || (cp == cq && p.id < q.id);
-        });
-        // a sphere not returned has clearance above reach: the particle must move reach - R to touch it
-        double next = safe * (reach - s.R);
-        if (m.found.size() > std::size_t(kObstacleSlots)) {
-            const double gap = clearance(m.found[kObstacleSlots]) / a - s.R;  // particle surface to the first left out
-            next = std::clamp(safe * gap, 1e-4 * reach, next);
-            m.found.resize(kObstacleSlots);
+    // Obstacles: the index is asked for every sphere within `reach` of a query point Q. A sphere
+    // it does not return has its surface farther than reach from Q, so the particle cannot touch
+    // it while it stays within `safe_range` = reach - R of Q. All returned spheres are watched by
+    // one root function (their smallest clearance). At each step's end the index is asked again
+    // where the next step (its length from the step size CVODE will try next) could carry the
+    // particle beyond 0.8 safe_range, with a reach that holds that step (at least 0.5 a_f + 4 R).
+    // A step whose path may still have left the safe range (bounded by the triangle inequality
+    // with its path length) is flown again from its start after a new query. The set changes
+    // only at steps' ends, where the root function is positive before and after (no contact),
+    // so CVODE's sign bookkeeping holds.
+    const double base_reach = 0.5 + 4.0 * s.R;  // a_f
+    double safe_range = base_reach - s.R;
+    Impl& m = *impl_;
+    auto refresh = [&](const double* y, double next_path) {
+        const Eigen::Vector3d X = s.position(y), V = s.velocity(y);
+        const double reach = std::max(base_reach, s.R + next_path / 0.8);
+        safe_range = reach - s.R;
+        m.clear_watched();
+        m.index->near(X * a, reach * a, m.watched);
+        // a fixed order whatever the index's (ties of the nearest sphere go to the lower id)
+        std::sort(m.watched.begin(), m.watched.end(),
+                  [](const SphereObstacle& p, const SphereObstacle& q) { return p.id < q.id; });
+        for (const SphereObstacle& f : m.watched) {
+            const Eigen::Vector3d c = f.center / a;
+            const double d = s.R + f.radius / a;
+            s.centre.push_back(c);
+            s.reach2.push_back(d * d);
+            m.approach.push_back((X - c).dot(V));
         }
         s.query_point = X;
-        s.requery2 = next * next;
-        auto same = [](const SphereObstacle& p, const SphereObstacle& q) { return p.id == q.id && p.center == q.center; };
-        std::array<bool, kObstacleSlots> stays{};
-        m.entering.clear();
-        for (const SphereObstacle& f : m.found) {
-            int j = 0;
-            while (j < kObstacleSlots && !(s.active[j] && same(m.slots[j], f))) ++j;
-            if (j < kObstacleSlots) stays[j] = true;
-            else m.entering.push_back(f);
-        }
-        for (int i = 0; i < kObstacleSlots; ++i)
-            if (!stays[i]) m.slots[i] = SphereObstacle{}, s.active[i] = false;
-        int j = 0;
-        for (const SphereObstacle& f : m.entering) {
-            while (s.active[j]) ++j;  // found.size() <= kObstacleSlots: a free slot exists
-            m.slots[j] = f;
-            s.active[j] = true;
-            s.centre[j] = f.center / a;
-            const double d = s.R + f.radius / a;
-            s.reach2[j] = d * d;
-        }
     };
-    if (impl_->index) {
-        impl_->clear_slots();
-        refresh(std::span<const double>(y0.data(), s.n));
-    }
+    if (m.index) refresh(y0.data(), 0.0);
     // Starting in contact and moving in (a rebound that leaves the particle touching another
     // body, e.g. in the crevice between two deposits): that contact comes at once. Its root
     // function starts at or below zero, so integrating on would let the particle into the body.
     {
         const Eigen::Vector3d X = s.position(y0.data()), V = s.velocity(y0.data());
-        int first = -1;
+        std::size_t first = 0;
         double deepest = 0.0;
-        for (int i = 0; impl_->index && i < kObstacleSlots; ++i) {
-            if (!s.active[i]) continue;
+        bool inside = false;
+        for (std::size_t i = 0; m.index && i < s.centre.size(); ++i) {
             const Eigen::Vector3d d = X - s.centre[i];
             const double g = d.squaredNorm() - s.reach2[i];
-            if (g <= 0.0 && d.dot(V) < 0.0 && (first < 0 || g < deepest)) first = i, deepest = g;
+            if (g <= 0.0 && d.dot(V) < 0.0 && (!inside || g < deepest)) first = i, deepest = g, inside = true;
         }
         const bool on_fiber = y0[0] <= s.R && y0[2] < 0.0;
-        if (first >= 0 || on_fiber) {
+        if (inside || on_fiber) {
             r.state = start;
             r.grazing = false;
             r.end = on_fiber ? FlightEnd::fiber_contact : FlightEnd::deposit_contact;
@@ -416,6 +371,40 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             return r;
         }
     }
+    // Upper bound of the path length of the step from (y_a) to (y_b) of length h: its largest
+    // end speed plus the change of velocity, with a tenth to spare.
+    auto path_bound = [&](const double* ya, const double* yb, double h) {
+        const Eigen::Vector3d Va = s.velocity(ya), Vb = s.velocity(yb);
+        return 1.1 * h * (std::max(Va.norm(), Vb.norm()) + (Vb - Va).norm());
+    };
+    // The sign change of f inside [t_a, t_b] (f(t_a) = fa and f(t_b) = fb of opposite signs, or
+    // fb = 0), located on CVODE's interpolant by the Illinois method, as CVODE locates its roots:
+    // to its time tolerance 100 u (|t| + |h|) for a contact, to 1e-7 of the interval for a closest
+    // approach (its distance is stationary there). Returns the first time found on fb's side of
+    // the change; the state there is left in y_work.
+    auto sign_change = [&](double ta, double tb, double fa, double fb, auto f, bool contact) {
+        double lo = ta, hi = tb, flo = fa, fhi = fb;
+        int side = 0;
+        const double tol = contact ? 100.0 * std::numeric_limits<double>::epsilon() * (std::abs(tb) + (tb - ta))
+                                   : 1e-7 * (tb - ta);
+        while (hi - lo > tol) {
+            double tm = (lo * fhi - hi * flo) / (fhi - flo);
+            if (!(tm > lo && tm < hi)) tm = 0.5 * (lo + hi);
+            cv.dky(tm, 0, std::span<double>(m.y_work.data(), s.n));
+            const double fm = f(m.y_work.data());
+            if ((fm < 0.0) == (fa < 0.0) && fm != 0.0) {
+                lo = tm, flo = fm;
+                if (side == -1) fhi *= 0.5;
+                side = -1;
+            } else {
+                hi = tm, fhi = fm;
+                if (side == +1) flo *= 0.5;
+                side = +1;
+            }
+        }
+        cv.dky(hi, 0, std::span<double>(m.y_work.data(), s.n));
+        return hi;
+    };
     for (;;) {
         if (steps >= impl_->sol.max_steps)
             throw NumericalError(fmt::format(
@@ -428,8 +417,8 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         } catch (const sundials::CvodeError& e) {
             // CVODE refuses to go on when a root function stays exactly zero just after a root it
             // returned ("root found at and very near t", CV_ILL_INPUT): e.g. an obstacle's
-            // closest approach met at a tangent. A re-initialisation at the same state restarts
-            // the root bookkeeping (roots zero at the start are inactive); twice at most.
+            // contact met at a tangent. A re-initialisation at the same state restarts the root
+            // bookkeeping (roots zero at the start are inactive); twice at most.
             if (e.flag_name() != "CV_ILL_INPUT" || ++root_restarts > 2) throw;
             const auto yy = cv.state();
             std::vector<double> here(yy.begin(), yy.end());
@@ -438,54 +427,98 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         }
         ++steps;
         const auto y = cv.state();
-        if (path) path->push_back(to_state(cv.t(), y));
-        auto finish = [&](FlightEnd end) -> FlightResult& {
+        const double t = cv.t(), h = t - t_prev;
+        if (path) path->push_back(to_state(t, y));
+        auto end_at = [&](FlightEnd end, double te, const double* ye) -> FlightResult& {
             r.end = end;
-            r.state = to_state(cv.t(), y);
+            r.state = to_state(te, std::span<const double>(ye, s.n));
             const sundials::Stats st = cv.stats();
             r.steps = steps, r.rhs_evals = st.rhs_evals, r.root_evals = st.root_evals;
-            if (end == FlightEnd::fiber_contact) fiber_contact_at(y.data());
+            if (end == FlightEnd::fiber_contact) fiber_contact_at(ye);
             return r;
         };
+        auto finish = [&](FlightEnd end) -> FlightResult& { return end_at(end, t, y.data()); };
         if (res.status == sundials::Status::stop_time_reached) return finish(FlightEnd::time_limit);
         // a point particle creeping into the stagnation point: it would reach the wall only as
         // t -> infinity (below the critical Stokes number); the gap is down to ~1e-200 a_f
         if (s.R == 0.0 && y[0] > 0.0 && y[0] < 1e-200) return finish(FlightEnd::time_limit);
-        if (res.root_found() && s.obstacles) {
-            bool refly = false;
-            for (int i = 0; i < kObstacleSlots && !refly; ++i) {
-                if (!s.active[i]) continue;
-                const std::size_t k = s.slot_root(i);
-                const bool touched = res.roots[k] < 0;
-                const bool grazed = res.roots[k + 1] > 0 &&
-                                    (s.position(y.data()) - s.centre[i]).squaredNorm() < s.reach2[i];
-                if (grazed && !touched && refine()) {
-                    refly = true;
-                    break;
-                }
-                if (touched || grazed) {
-                    FlightResult& out = finish(FlightEnd::deposit_contact);
-                    deposit_contact_at(y.data(), i);
-                    out.grazing = !touched;
-                    return out;
+
+        // the range of the query: a step whose path may have left it is flown again
+        if (s.obstacles) {
+            const Eigen::Vector3d Xa = s.position(y_prev.data()), Xb = s.position(y.data());
+            const double L = path_bound(y_prev.data(), y.data(), h);
+            if (0.5 * ((Xa - s.query_point).norm() + (Xb - s.query_point).norm() + L) > safe_range) {
+                // the step may have passed a sphere nobody watched: fly it again from a new query
+                cv.reinit(t_prev, std::span<const double>(y_prev.data(), s.n));
+                refresh(y_prev.data(), L);
+                continue;
+            }
+        }
+        // Closest approaches inside the step (before any contact it ended on). One below the
+        // contact distance means the step crossed a surface twice, unseen by the root function at
+        // its ends: the first crossing, between the step's start and the closest approach, is
+        // then the contact, located on the same interpolant.
+        {
+            double t_hit = std::numeric_limits<double>::infinity();
+            bool hit_fiber = false;
+            std::size_t hit_sphere = 0;
+            std::array<double, 6> y_hit{};
+            const double L = s.obstacles || (y_prev[2] < 0.0 && y[2] >= 0.0) ? path_bound(y_prev.data(), y.data(), h) : 0.0;
+            // the fiber: the radial speed turns outward; the path stays out of reach when the
+            // mean of its end gaps less half its length exceeds the contact gap
+            if (y_prev[2] < 0.0 && y[2] >= 0.0 && 0.5 * (y_prev[0] + y[0] - L) <= s.R) {
+                const double tc = sign_change(t_prev, t, y_prev[2], y[2], [](const double* yy) { return yy[2]; }, false);
+                if (m.y_work[0] < s.R) {
+                    auto gap = [&](const double* yy) { return yy[0] - s.R; };
+                    t_hit = sign_change(t_prev, tc, gap(y_prev.data()), gap(m.y_work.data()), gap, true);
+                    hit_fiber = true, y_hit = m.y_work;
                 }
             }
-            if (refly) continue;
+            if (s.obstacles) {
+                const Eigen::Vector3d Xa = s.position(y_prev.data()), Xb = s.position(y.data()), Vb = s.velocity(y.data());
+                for (std::size_t i = 0; i < s.centre.size(); ++i) {
+                    const Eigen::Vector3d c = s.centre[i];
+                    const double rate_b = (Xb - c).dot(Vb);
+                    if (m.approach[i] < 0.0 && rate_b >= 0.0 &&
+                        0.5 * ((Xa - c).norm() + (Xb - c).norm() - L) <= std::sqrt(s.reach2[i])) {
+                        const double tc = sign_change(t_prev, t, m.approach[i], rate_b, [&](const double* yy) {
+                            return (s.position(yy) - c).dot(s.velocity(yy));
+                        }, false);
+                        auto gap = [&](const double* yy) { return (s.position(yy) - c).squaredNorm() - s.reach2[i]; };
+                        if (gap(m.y_work.data()) < 0.0) {
+                            const double tx = sign_change(t_prev, tc, gap(y_prev.data()), gap(m.y_work.data()), gap, true);
+                            if (tx < t_hit) t_hit = tx, hit_fiber = false, hit_sphere = i, y_hit = m.y_work;
+                        }
+                    }
+                    m.approach[i] = rate_b;
+                }
+            }
+            if (t_hit < std::numeric_limits<double>::infinity()) {
+                r.grazing = true;
+                if (hit_fiber) return end_at(FlightEnd::fiber_contact, t_hit, y_hit.data());
+                FlightResult& out = end_at(FlightEnd::deposit_contact, t_hit, y_hit.data());
+                deposit_contact_at(y_hit.data(), hit_sphere);
+                return out;
+            }
         }
         if (res.root_found()) {
             if (res.roots[0] < 0) return finish(FlightEnd::fiber_contact);
-            if (res.roots[1] > 0) {  // closest approach: below contact distance means a missed crossing
-                if (y[0] < s.R) {
-                    if (refine()) continue;
-                    r.grazing = true;  // could not resolve the crossing: take the closest approach
-                    return finish(FlightEnd::fiber_contact);
-                }
+            if (s.obstacles && res.roots[s.obstacle_root()] < 0) {
+                std::size_t i = 0;
+                s.obstacle_clearance(s.position(y.data()), &i);
+                FlightResult& out = finish(FlightEnd::deposit_contact);
+                deposit_contact_at(y.data(), i);
+                return out;
             }
-            if (s.cell ? res.roots[2] > 0 : (res.roots[2] > 0 || res.roots[3] > 0)) return finish(FlightEnd::outlet);
+            if (s.cell ? res.roots[1] > 0 : (res.roots[1] > 0 || res.roots[2] > 0)) return finish(FlightEnd::outlet);
         }
-        t_prev = cv.t();
+        if (s.obstacles) {
+            // the next step: a new query if it could leave 0.8 of the safe range
+            const double next_path = 1.1 * s.velocity(y.data()).norm() * cv.next_step();
+            if ((s.position(y.data()) - s.query_point).norm() + next_path > 0.8 * safe_range) refresh(y.data(), next_path);
+        }
+        t_prev = t;
         std::copy(y.begin(), y.end(), y_prev.begin());
-        if (res.root_found() && s.obstacles && res.roots[s.move_root()] < 0) refresh(y);
     }
 }
 

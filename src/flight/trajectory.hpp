@@ -1,7 +1,8 @@
 #pragma once
 // One particle's flight through the flow past the fiber (flow.md section 3), integrated by
-// CVODE with root functions for contact with the fiber, the closest approach (a grazing gap
-// that dips below zero inside one step is not missed) and the exits of the domain.
+// CVODE with root functions for contact with the fiber (and deposited spheres) and the exits of
+// the domain. A closest approach inside a step is checked at the step's end on CVODE's
+// interpolant, so a gap that dips below zero inside one step is not missed.
 //
 // Normalised variables: positions in fiber radii a_f, velocities in U0, time in a_f/U0, so
 //   dX/dT = V,   dV/dT = f(Re_p) (U(X) - V) / St_a + G,   St_a = tau_p U0 / a_f,  G = g a_f / U0^2.
@@ -73,11 +74,10 @@ public:
     sundials::Method method() const;
     double max_time = 0.0;  // s; default 1e4 a_f / U0
     // Deposited particles to watch for (not owned; nullptr = none). With obstacles the flight is
-    // integrated in 3-D, the index is queried again wherever the particle could otherwise reach
-    // a sphere it does not watch (a root function), and up to kObstacleSlots nearest spheres are
-    // watched at a time. Cheap when the shape (2-D/3-D) does not change: call it per particle.
+    // integrated in 3-D; every sphere the index returns near the particle is watched by one root
+    // function, and the index is queried again at a step's end before the particle could reach
+    // a sphere it does not watch. Cheap when the shape (2-D/3-D) does not change: call it per particle.
     void set_obstacles(const ObstacleIndex* index);
-    static constexpr int kObstacleSlots = 2;
 
 private:
     struct Impl;

@@ -86,6 +86,7 @@ struct Cvode::Impl {
     std::size_t n;
     Method method;
     Vector y;
+    Vector dky_out;  // CVodeGetDky's target (dky())
     DenseMatrix A;
     DenseLinearSolver ls;
     CvodeMemory mem;
@@ -111,6 +112,7 @@ struct Cvode::Impl {
           n(system.size()),
           method(m),
           y((n > 0 ? n : throw std::invalid_argument("sundials::Cvode: system of size 0")), ctx),
+          dky_out(n, ctx),
           A(n, n, ctx),
           ls(y, A, ctx),
           mem(m, ctx) {
@@ -310,6 +312,19 @@ Result Cvode::step(double t_out) { return impl_->run(t_out, CV_ONE_STEP, "CVode"
 double Cvode::t() const noexcept { return impl_->t; }
 std::span<const double> Cvode::state() const noexcept { return impl_->y.span(); }
 std::size_t Cvode::size() const noexcept { return impl_->n; }
+
+void Cvode::dky(double t, int k, std::span<double> out) const {
+    Impl& s = *impl_;
+    if (out.size() != s.n) throw std::invalid_argument("sundials::Cvode::dky: output of the wrong size");
+    s.check(CVodeGetDky(s.mem.get(), t, k, s.dky_out.get()), "CVodeGetDky");
+    std::copy(s.dky_out.data(), s.dky_out.data() + s.n, out.begin());
+}
+
+double Cvode::next_step() const {
+    double h = 0.0;
+    impl_->check(CVodeGetCurrentStep(impl_->mem.get(), &h), "CVodeGetCurrentStep");
+    return h;
+}
 std::size_t Cvode::root_count() const noexcept { return impl_->root_info.size(); }
 Method Cvode::method() const noexcept { return impl_->method; }
 OdeSystem& Cvode::system() const noexcept { return *impl_->sys; }

@@ -214,6 +214,11 @@ public:
 
     double t() const noexcept;
     std::span<const double> state() const noexcept;
+    // The k-th derivative of the interpolating polynomial at t in the last step [t - h_last, t]
+    // (CVodeGetDky), into out (size() entries). No allocation.
+    void dky(double t, int k, std::span<double> out) const;
+    // The step size CVODE will attempt next (CVodeGetCurrentStep).
+    double next_step() const;
     std::size_t size() const noexcept;
     std::size_t root_count() const noexcept;
     Method method() const noexcept;
