@@ -1,7 +1,7 @@
 // Work-precision of the normal-impact paths, on the real code paths: for a spread of speeds
 // (from just above v_c to 100 v_c) and of dashpot coefficients, the median time per impact and
 // the largest error of e and of v_c, against the exact closed forms (undamped) or a dopri5
-// reference at rtol 1e-13 (damped). Methods: dopri5 and CVODE BDF at several tolerances, the
+// reference at rtol 1e-13 (damped). Methods: dopri5, dop853 and CVODE BDF at several tolerances, the
 // universal map (lookup alone, and the whole impact through it), and the fixed-step Verlet
 // contact of the classical DEM codes at several dt.
 #include "bench.hpp"
@@ -67,6 +67,7 @@ const std::vector<double> kRatios = {1.001, 1.01, 1.1, 2.0, 10.0, 100.0};
 int bench_impact(const BenchOptions& opt) {
     const RuptureRule rule = RuptureRule::critical_overlap;
     ContactSolverSpec ref;
+    ref.method = ContactMethod::dopri5;
     ref.rtol = 1e-13;
     ref.atol = 1e-17;
     ref.max_steps = 100000000;
@@ -122,6 +123,7 @@ int bench_impact(const BenchOptions& opt) {
         }
     };
     integrator_rows(ContactMethod::dopri5, "dopri5", {1e-6, 1e-8, 1e-9, 1e-10, 1e-12});
+    integrator_rows(ContactMethod::dop853, "dop853", {1e-6, 1e-8, 1e-9, 1e-10, 1e-12});
     integrator_rows(ContactMethod::cvode_bdf, "cvode_bdf", {1e-6, 1e-8, 1e-10});
 
     {

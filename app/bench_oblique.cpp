@@ -103,9 +103,12 @@ int bench_oblique(const BenchOptions& opt) {
         "sliding mu 0.3, rolling theta_c 0.01, twisting on; errors against rtol 1e-12 (|dv|/|v_in|, r_p |dw|/|v_in|)\n"
         "{:<22} {:>8} {:>14} {:>14} {:>14} {:>12}\n",
         cases.size(), "method", "rtol", "median_us", "max_err_v", "max_err_spin", "steps");
+    for (const ContactMethod method : {ContactMethod::dopri5, ContactMethod::dop853})
     for (double rtol : {1e-6, 1e-7, 1e-8, 1e-9, 1e-10}) {
         ContactSolverSpec sol = scene.solver.contact;
         sol.rtol = rtol;
+        sol.method = method;
+        const std::string name = fmt::format("oblique {}", impact::full_model_integrator(sol));
         std::vector<double> t;
         double ev = 0.0, ew = 0.0;
         double steps = 0.0;
@@ -120,9 +123,9 @@ int bench_oblique(const BenchOptions& opt) {
             steps += double(r.stats.full_steps) / cases.size();
         }
         const double med = median(t);
-        rows.push_back({{"method", "oblique_dopri5"}, {"rtol", rtol}, {"median_us", med}, {"max_error_velocity", ev},
+        rows.push_back({{"method", fmt::format("oblique_{}", impact::full_model_integrator(sol))}, {"rtol", rtol}, {"median_us", med}, {"max_error_velocity", ev},
                         {"max_error_spin", ew}, {"mean_steps", steps}});
-        text += fmt::format("{:<22} {:>8.0e} {:>14.2f} {:>14.2e} {:>14.2e} {:>12.1f}\n", "oblique dopri5", rtol, med, ev, ew, steps);
+        text += fmt::format("{:<22} {:>8.0e} {:>14.2f} {:>14.2e} {:>14.2e} {:>12.1f}\n", name, rtol, med, ev, ew, steps);
     }
     {
         // beside it: the normal impact at the same normal speeds

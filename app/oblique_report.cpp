@@ -58,7 +58,7 @@ json to_json(const impact::ObliqueResult& r, const ObliqueSummary& s, const impa
                    {"final_kinetic", e.final_kinetic},     {"residual", e.residual},
                    {"residual_relative", e.reference > 0 ? e.residual / e.reference : 0.0}};
     const auto& st = r.stats;
-    j["solver"] = {{"method", "dopri5 (full 3-D contact) + dopri5 (quasi-static post-stick)"},
+    j["solver"] = {{"method", fmt::format("{} (full 3-D contact) + dopri5 (quasi-static post-stick)", impact::full_model_integrator(solver))},
                    {"rtol", solver.rtol},
                    {"post_stick_rtol", solver.post_stick_rtol},
                    {"full_steps", st.full_steps},
@@ -104,9 +104,9 @@ std::string readable(const impact::ObliqueResult& r, const ObliqueSummary& s, co
         "kinetic {:.6e} + residual {:.2e} ({:.1e} relative)\n",
         e.initial_kinetic, e.external_work, e.first_contact, e.dashpot, e.rupture, e.stored_in_contact, e.sliding,
         e.rolling, e.twisting, e.quasi_static, e.final_kinetic, e.residual, e.reference > 0 ? e.residual / e.reference : 0.0);
-    out += fmt::format("path: integrated (3-D) by dopri5 rtol {:g}: {} full-model steps, {} quasi-static steps, {} "
+    out += fmt::format("path: integrated (3-D) by {} rtol {:g}: {} full-model steps, {} quasi-static steps, {} "
                        "stick-slip events, {} model switches, {} rhs evaluations\n",
-                       solver.rtol, r.stats.full_steps, r.stats.reduced_steps, r.stats.slip_events, r.stats.mode_switches,
+                       impact::full_model_integrator(solver), solver.rtol, r.stats.full_steps, r.stats.reduced_steps, r.stats.slip_events, r.stats.mode_switches,
                        r.stats.rhs_evals);
     out += readable_models(c, solver);
     return out;

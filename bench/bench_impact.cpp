@@ -27,6 +27,7 @@ void run_bench(benchmark::State& state, ContactMethod method, double alpha) {
     sol.rtol = rtol;
     sol.atol = rtol * 1e-4;
     ContactSolverSpec ref_sol;
+    ref_sol.method = ContactMethod::dopri5;
     ref_sol.rtol = 1e-13;
     ref_sol.atol = 1e-17;
     const double vc0 = std::sqrt(2.0 * (jkr::curve_energy(jkr::x_fold) - jkr::curve_energy(jkr::x_first_touch)));
@@ -56,6 +57,8 @@ void run_bench(benchmark::State& state, ContactMethod method, double alpha) {
 
 void BM_Dopri5_Undamped(benchmark::State& s) { run_bench(s, ContactMethod::dopri5, 0.0); }
 void BM_Dopri5_Damped(benchmark::State& s) { run_bench(s, ContactMethod::dopri5, 0.3); }
+void BM_Dop853_Undamped(benchmark::State& s) { run_bench(s, ContactMethod::dop853, 0.0); }
+void BM_Dop853_Damped(benchmark::State& s) { run_bench(s, ContactMethod::dop853, 0.3); }
 void BM_CvodeBdf_Undamped(benchmark::State& s) { run_bench(s, ContactMethod::cvode_bdf, 0.0); }
 void BM_CvodeBdf_Damped(benchmark::State& s) { run_bench(s, ContactMethod::cvode_bdf, 0.3); }
 
@@ -63,6 +66,8 @@ void BM_CvodeBdf_Damped(benchmark::State& s) { run_bench(s, ContactMethod::cvode
 
 BENCHMARK(BM_Dopri5_Undamped)->DenseRange(6, 12, 1)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Dopri5_Damped)->DenseRange(6, 12, 2)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Dop853_Undamped)->DenseRange(6, 12, 2)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Dop853_Damped)->DenseRange(6, 12, 2)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CvodeBdf_Undamped)->DenseRange(6, 10, 2)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CvodeBdf_Damped)->DenseRange(6, 10, 2)->Unit(benchmark::kMicrosecond);
 

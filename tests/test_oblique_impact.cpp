@@ -439,6 +439,38 @@ TEST(ObliqueImpact, EnergyLedgerClosesTight) {
     }
 }
 
+// The two integrators of the full model agree: rebounds and rests of the ledger cases at rtol
+// 1e-10 by dopri5 and by dop853 (the default) give the same outcome, exit velocities and spins
+// within 1e-8 of the impact speed (r_p x spin), and dop853 needs fewer evaluations in all.
+TEST(ObliqueImpact, Dop853AndDopri5Agree) {
+    const std::string all = kDamped + sliding(0.3) + kTwisting + rolling(0.01) + kTight;
+    struct Run {
+        std::string target;
+        double v, angle;
+        Vector3d spin;
+    };
+    const std::vector<Run> runs = {{kFlat, 3.0, 45.0, Vector3d(1e5, -2e5, 1e6)}, {kFlat, 5.0, 80.0, Vector3d(0, 3e5, 0)},
+                                   {kFlat, 0.5, 70.0, Vector3d(0, 1e5, 0)},       {kFiber, 3.0, 45.0, Vector3d(0, 1e5, 0)},
+                                   {kSphere, 3.0, 30.0, Vector3d(0, 0, 1e6)},     {kSphere, 0.3, 70.0, Vector3d::Zero()}};
+    std::int64_t evals[2] = {0, 0};
+    for (const Run& run : runs) {
+        Case k = make_case(all, run.target);
+        ObliqueResult r[2];
+        for (int m = 0; m < 2; ++m) {
+            k.sol.method = m == 0 ? ContactMethod::dopri5 : ContactMethod::dop853;
+            r[m] = resolve_oblique_impact(k.c, k.target, touch_of(k, run.v, run.angle, run.spin), nullptr, k.sol);
+            evals[m] += r[m].stats.rhs_evals;
+        }
+        ASSERT_EQ(r[0].outcome, r[1].outcome) << run.v << " " << run.angle;
+        EXPECT_LE((r[0].exit.velocity - r[1].exit.velocity).norm(), 1e-8 * run.v) << run.v << " " << run.angle;
+        EXPECT_LE(k.c.particle_radius * (r[0].exit.spin - r[1].exit.spin).norm(), 1e-8 * run.v) << run.v << " " << run.angle;
+        EXPECT_LE(relative_residual(r[1]), 1e-9) << describe(r[1]);
+    }
+    EXPECT_LT(evals[1], evals[0]);
+    std::printf("[integrators] rhs evaluations dopri5 %lld, dop853 %lld\n", static_cast<long long>(evals[0]),
+                static_cast<long long>(evals[1]));
+}
+
 // ---------------------------------------------------------------------------------------------
 // 7. Sweep at the default tolerances: no exception, a valid outcome, the ledger within 1e-6.
 // Every combination of angles {0, 10, 30, 45, 60, 80, 89, 89.9} deg, spins {0, 1e4, 1e7 rad/s about

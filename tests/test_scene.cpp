@@ -116,7 +116,7 @@ TEST(Scene, DefaultsForOptionalTablesAndKeys) {
     EXPECT_FALSE(s.contact.damping.has_value());
     EXPECT_DOUBLE_EQ(s.impact.velocity, 1.0);
     EXPECT_EQ(s.impact.mode, ImpactMode::integrate);
-    EXPECT_EQ(s.solver.contact.method, ContactMethod::dopri5);
+    EXPECT_EQ(s.solver.contact.method, ContactMethod::automatic);
     EXPECT_DOUBLE_EQ(s.solver.contact.rtol, defaults.solver.contact.rtol);
     EXPECT_DOUBLE_EQ(s.solver.contact.atol, defaults.solver.contact.atol);
     EXPECT_EQ(s.solver.contact.max_steps, defaults.solver.contact.max_steps);
@@ -192,7 +192,9 @@ TEST(Scene, ToStringUsesSceneSpellings) {
     EXPECT_STREQ(to_string(FiberRadiusRule::cross), "cross");
     EXPECT_STREQ(to_string(FiberRadiusRule::geometric), "geometric");
     EXPECT_STREQ(to_string(FiberRadiusRule::flat), "flat");
+    EXPECT_STREQ(to_string(ContactMethod::automatic), "auto");
     EXPECT_STREQ(to_string(ContactMethod::dopri5), "dopri5");
+    EXPECT_STREQ(to_string(ContactMethod::dop853), "dop853");
     EXPECT_STREQ(to_string(ContactMethod::cvode_bdf), "cvode_bdf");
 }
 
@@ -359,7 +361,7 @@ TEST(SceneErrors, BadEnumsEverywhere) {
                  {"contact.rupture = \"max_tensile\"", "did you mean \"max_tension\"?"});
     expect_error("[contact]\nfiber_radius_rule = \"crossed\"\n", {"did you mean \"cross\"?"});
     expect_error("[solver.contact]\nmethod = \"cvode\"\n",
-                 {"solver.contact.method = \"cvode\"", "\"dopri5\", \"cvode_bdf\""});
+                 {"solver.contact.method = \"cvode\"", "\"auto\", \"dopri5\", \"dop853\", \"cvode_bdf\""});
     expect_error(
         "[contact]\nfirst_contact_loss = \"snapon\"\n",
         {"contact.first_contact_loss = \"snapon\" is not an allowed value",

@@ -128,7 +128,9 @@ constexpr Choice<RuptureRule> kRuptureRules[] = {
 constexpr Choice<FiberRadiusRule> kFiberRadiusRules[] = {{"cross", FiberRadiusRule::cross},
                                                          {"geometric", FiberRadiusRule::geometric},
                                                          {"flat", FiberRadiusRule::flat}};
-constexpr Choice<ContactMethod> kContactMethods[] = {{"dopri5", ContactMethod::dopri5},
+constexpr Choice<ContactMethod> kContactMethods[] = {{"auto", ContactMethod::automatic},
+                                                     {"dopri5", ContactMethod::dopri5},
+                                                     {"dop853", ContactMethod::dop853},
                                                      {"cvode_bdf", ContactMethod::cvode_bdf}};
 constexpr Choice<ImpactMode> kImpactModes[] = {
     {"integrate", ImpactMode::integrate}, {"map", ImpactMode::map}, {"auto", ImpactMode::automatic}};

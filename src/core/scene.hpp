@@ -130,11 +130,13 @@ struct InjectionSpec {
     std::optional<double> window;   // half-width of the seeding window, m; nullopt = "auto"
 };
 
-enum class ContactMethod { dopri5, cvode_bdf };
+// automatic: dopri5 for the normal two-state episode, dop853 for the full 3-D contact model
+// (each the faster at equal error at the default tolerance: fiberstick bench impact, bench oblique).
+enum class ContactMethod { automatic, dopri5, dop853, cvode_bdf };
 
 // Tolerances act on the normalised contact variables (contact.md section 5), which are O(1).
 struct ContactSolverSpec {
-    ContactMethod method = ContactMethod::dopri5;
+    ContactMethod method = ContactMethod::automatic;
     double rtol = 1e-8;
     double atol = 1e-12;
     std::int64_t max_steps = 200000;  // per contact episode

@@ -101,6 +101,10 @@ double pull_off_work(RuptureRule rule) {
 
 ContactSolverSpec reference_solver(double rtol) {
     ContactSolverSpec s;
+    // dopri5, as the maps were built and certified with it: dop853's episodes just above p_c
+    // (rebound energies ~1e-13 of the impact's at alpha = 2) can fall on the stick side at the
+    // reference tolerance, where the build insists on a rebound
+    s.method = ContactMethod::dopri5;
     s.rtol = rtol;
     s.atol = rtol * 1e-4;
     s.max_steps = 10000000;

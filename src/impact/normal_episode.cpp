@@ -2,6 +2,7 @@
 
 #include "core/errors.hpp"
 #include "impact/contact_laws.hpp"
+#include "numerics/dop853.hpp"
 #include "numerics/dopri5.hpp"
 
 #include <fmt/format.h>
@@ -103,13 +104,13 @@ struct EpisodeRhs {
                       : st == numerics::StepStatus::step_underflow ? "step size underflow"
                                                                    : "non-finite state";
     throw NumericalError(fmt::format(
-        "contact integrator (dopri5) failed: {} at s = {:.6g}; state q = {:.10g}, p = {:.10g}, "
+        "contact integrator (explicit Runge-Kutta) failed: {} at s = {:.6g}; state q = {:.10g}, p = {:.10g}, "
         "t = {:.10g}, dashpot = {:.10g}; problem: law {}, alpha = {:.6g}, approach speed {:.10g} "
         "(normalised)",
         why, s, y[0], y[1], y[2], y[3], to_string(pr.law), pr.alpha, pr.approach_speed));
 }
 
-template <class Law, bool Damped>
+template <class Law, bool Damped, template <int, class> class Integrator>
 NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     const EpisodeGeometry geo = episode_geometry(pr);
     NormalEpisode out;
@@ -119,7 +120,7 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     // heuristic is misled by the quadratures t and D, which start at 0 with large slopes.)
     const double h0 = 1e-3 / std::max(1.0, p0);
     numerics::Dopri5Settings set{sol.rtol, sol.atol, sol.max_steps, h0};
-    numerics::Dopri5<4, EpisodeRhs<Law, Damped>> ode(EpisodeRhs<Law, Damped>{pr.alpha}, set);
+    Integrator<4, EpisodeRhs<Law, Damped>> ode(EpisodeRhs<Law, Damped>{pr.alpha}, set);
     ode.init(0.0, Vec4(geo.q_start, p0, 0.0, 0.0));
     const bool adhesive = pr.law == NormalModel::jkr;
 
@@ -185,7 +186,7 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     }
     finish_episode(pr, geo, end.data(), out);
     const numerics::Dopri5Stats& s = ode.stats();
-    out.stats.method = ContactMethod::dopri5;
+    out.stats.method = sol.method == ContactMethod::dop853 ? ContactMethod::dop853 : ContactMethod::dopri5;
     out.stats.steps = s.steps;
     out.stats.rejected_steps = s.rejected;
     out.stats.rhs_evals = s.rhs_evals;
@@ -198,8 +199,14 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
 NormalEpisode integrate_normal_episode(const NormalProblem& pr, const ContactSolverSpec& sol) {
     if (sol.method == ContactMethod::cvode_bdf) return integrate_normal_episode_cvode(pr, sol);
     const bool damped = pr.alpha > 0.0;
-    if (pr.law == NormalModel::jkr) return damped ? run<JkrLaw, true>(pr, sol) : run<JkrLaw, false>(pr, sol);
-    return damped ? run<HertzLaw, true>(pr, sol) : run<HertzLaw, false>(pr, sol);
+    if (sol.method == ContactMethod::dop853) {
+        using numerics::Dop853;
+        if (pr.law == NormalModel::jkr) return damped ? run<JkrLaw, true, Dop853>(pr, sol) : run<JkrLaw, false, Dop853>(pr, sol);
+        return damped ? run<HertzLaw, true, Dop853>(pr, sol) : run<HertzLaw, false, Dop853>(pr, sol);
+    }
+    using numerics::Dopri5;
+    if (pr.law == NormalModel::jkr) return damped ? run<JkrLaw, true, Dopri5>(pr, sol) : run<JkrLaw, false, Dopri5>(pr, sol);
+    return damped ? run<HertzLaw, true, Dopri5>(pr, sol) : run<HertzLaw, false, Dopri5>(pr, sol);
 }
 
 }  // namespace fiberstick::impact

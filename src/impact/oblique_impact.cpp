@@ -5,6 +5,7 @@
 #include "impact/normal_episode.hpp"
 #include "impact/quasi_static.hpp"
 #include "impact/single_impact.hpp"
+#include "numerics/dop853.hpp"
 #include "numerics/dopri5.hpp"
 
 #include <Eigen/Geometry>
@@ -322,7 +323,7 @@ struct FullModel {
 
 [[noreturn]] void fail(const char* why, const Vec& y, const Params& p) {
     throw NumericalError(fmt::format(
-        "oblique contact integrator (dopri5) failed: {}; state (normalised) q = {:.10g}, v = ({:.6g}, "
+        "oblique contact integrator (explicit Runge-Kutta) failed: {}; state (normalised) q = {:.10g}, v = ({:.6g}, "
         "{:.6g}, {:.6g}), spin = ({:.6g}, {:.6g}, {:.6g}), t = {:.10g}; law {}, alpha = {:.6g}, friction {:.6g}",
         why, y[Q], y[V], y[V + 1], y[V + 2], y[W], y[W + 1], y[W + 2], y[T], to_string(p.law), p.alpha, p.mu));
 }
@@ -380,7 +381,7 @@ struct FullRun {
     Modes modes;
 };
 
-template <class Law>
+template <class Law, template <int, class> class Integrator>
 FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& sol, double q_rupture,
                  double d_stick, bool watch_turn, std::span<const TargetGeometry> blockers) {
     // Hertz: the friction limits vanish with the normal force at touch and at separation, where
@@ -397,7 +398,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     const double speed = std::max({1e-3, y0.template segment<3>(V).norm(), P.rp * y0.template segment<3>(W).norm()});
     // first step: a small fraction of the O(1) normalised scales, shorter for fast impacts
     numerics::Dopri5Settings set{sol.rtol, sol.atol, sol.max_steps, 1e-3 / std::max(1.0, speed)};
-    using Ode = numerics::Dopri5<N, FullModel<Law>>;
+    using Ode = Integrator<N, FullModel<Law>>;
     // Absolute tolerance per component: max(atol, rtol/100) on each component's natural scale
     // (springs and positions cross zero; a bare atol of 1e-12 there costs steps for nothing).
     set.atol = std::max(sol.atol, 1e-2 * sol.rtol);
@@ -707,7 +708,10 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
     bool watch_turn = true;
     for (int phase = 0;; ++phase) {
         if (phase > 200) fail("more than 100 switches between the full and the reduced model", y, P);
-        const FullRun full = run_full<Law>(P, initial_modes(c), y, sol, fr.q_rupture, d_stick_phase, watch_turn, blockers);
+        const FullRun full =
+            (sol.method == ContactMethod::dop853 || sol.method == ContactMethod::automatic)
+                ? run_full<Law, numerics::Dop853>(P, initial_modes(c), y, sol, fr.q_rupture, d_stick_phase, watch_turn, blockers)
+                : run_full<Law, numerics::Dopri5>(P, initial_modes(c), y, sol, fr.q_rupture, d_stick_phase, watch_turn, blockers);
         r.stats.full_steps += full.stats.steps, r.stats.full_rejected += full.stats.rejected;
         r.stats.rhs_evals += full.stats.rhs_evals;
         r.stats.slip_events += full.slip_events;
@@ -792,6 +796,10 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
 }
 
 }  // namespace
+
+const char* full_model_integrator(const ContactSolverSpec& solver) {
+    return solver.method == ContactMethod::dop853 || solver.method == ContactMethod::automatic ? "dop853" : "dopri5";
+}
 
 ObliqueResult resolve_oblique_impact(const ContactSetup& c, const TargetGeometry& target, const ParticleState& touch,
                                      const ExternalLoad* load, const ContactSolverSpec& sol,

@@ -94,6 +94,10 @@ struct ObliqueResult {
     ObliqueStats stats;
 };
 
+// The integrator of the full 3-D contact model chosen by solver.contact.method: "dop853" for
+// dop853 and auto, "dopri5" otherwise (cvode_bdf applies to the normal two-state episode only).
+const char* full_model_integrator(const ContactSolverSpec& solver);
+
 // Resolves one contact episode from first touch (`touch`: the particle's centre exactly at
 // contact, gap zero) with the external load (nullptr = none). `blockers`: other bodies (the
 // fiber, neighbouring deposits) that end a post-stick roll or slide when the particle touches

@@ -210,9 +210,18 @@ std::vector<ModelReference> describe_models(const ContactSetup& c, const Contact
                      mode == ImpactMode::map ? "map: the universal impact map, certified per cell"
                                              : fmt::format("auto: the impact map where its certified errors are <= rtol {}, else the integrator", solver.rtol),
                      "fiberstick impact maps (src/impact/impact_map.hpp), built by the integrator below"});
-    if (solver.method == ContactMethod::dopri5)
+    if (solver.method == ContactMethod::automatic)
+        m.push_back({"contact_integrator",
+                     fmt::format("auto: dopri5 for the normal two-state episode, dop853 for the 3-D contact model, in the "
+                                 "contact-radius variable, rtol {}", solver.rtol),
+                     "Dormand & Prince 1980, J. Comput. Appl. Math. 6:19; Prince & Dormand 1981, J. Comput. Appl. Math. 7:67; "
+                     "Hairer, Norsett & Wanner 1993, Solving ODEs I"});
+    else if (solver.method == ContactMethod::dopri5)
         m.push_back({"contact_integrator", fmt::format("dopri5 in the contact-radius variable, rtol {}", solver.rtol),
                      "Dormand & Prince 1980, J. Comput. Appl. Math. 6:19; Hairer, Norsett & Wanner 1993, Solving ODEs I"});
+    else if (solver.method == ContactMethod::dop853)
+        m.push_back({"contact_integrator", fmt::format("dop853 in the contact-radius variable, rtol {}", solver.rtol),
+                     "Prince & Dormand 1981, J. Comput. Appl. Math. 7:67; Hairer, Norsett & Wanner 1993, Solving ODEs I (DOP853)"});
     else
         m.push_back({"contact_integrator", fmt::format("CVODE BDF in the contact-radius variable, rtol {}", solver.rtol),
                      "Hindmarsh et al. 2005, ACM TOMS 31:363 (SUNDIALS)"});

@@ -7,6 +7,8 @@
 // Events are level crossings of one component. `locate` finds the crossing inside the last
 // step: a Hermite-cubic first guess, then Newton on the step length with full RK steps from the
 // start of the step, so the located state carries the method's own accuracy.
+#include "numerics/rk_core.hpp"
+
 #include <Eigen/Core>
 
 #include <algorithm>
@@ -16,37 +18,21 @@
 
 namespace fiberstick::numerics {
 
-struct Dopri5Settings {
-    double rtol = 1e-8;
-    double atol = 1e-12;
-    std::int64_t max_steps = 200000;
-    double initial_step = 0.0;  // 0 = estimated from the right-hand side
-};
-
-struct Dopri5Stats {
-    std::int64_t steps = 0;          // accepted steps
-    std::int64_t rejected = 0;       // rejected step attempts
-    std::int64_t rhs_evals = 0;
-    std::int64_t event_iterations = 0;  // RK steps spent locating events
-};
-
-enum class StepStatus { ok, too_many_steps, step_underflow, not_finite };
-
 template <int N, class Rhs>
-class Dopri5 {
-public:
-    using Vec = Eigen::Matrix<double, N, 1>;
+class Dopri5 : public RkCore<N, Rhs> {
+    using Base = RkCore<N, Rhs>;
+    using Base::rhs_, Base::set_, Base::s_, Base::h_, Base::last_rejected_, Base::y_, Base::f_, Base::s_prev_,
+        Base::h_prev_, Base::y_prev_, Base::f_prev_, Base::stats_, Base::h_max_, Base::eval, Base::initial_step;
 
-    Dopri5(Rhs rhs, const Dopri5Settings& settings) : rhs_(rhs), set_(settings) {}
+public:
+    using Vec = typename Base::Vec;
+    using Located = typename Base::Located;
+
+    Dopri5(Rhs rhs, const Dopri5Settings& settings) : Base(rhs, settings) {}
 
     void init(double s0, const Vec& y0) {
-        s_ = s0;
-        y_ = y0;
-        eval(y_, f_);
+        this->start_at(s0, y0, set_.initial_step);
         stats_ = {};
-        last_rejected_ = false;
-        h_ = set_.initial_step > 0.0 ? set_.initial_step : initial_step();
-        s_prev_ = s_, y_prev_ = y_, f_prev_ = f_, h_prev_ = 0.0;
     }
 
     // Takes one accepted step (retrying rejected attempts internally).
@@ -54,17 +40,12 @@ public:
         if (stats_.steps >= set_.max_steps) return StepStatus::too_many_steps;
         h_ = std::min(h_, h_max_);
         for (;;) {
-            if (!(h_ > 16.0 * std::numeric_limits<double>::epsilon() * std::max(1.0, std::abs(s_))))
-                return StepStatus::step_underflow;
+            if (this->step_too_small()) return StepStatus::step_underflow;
             Vec y1, f1, err;
             attempt(y_, f_, h_, y1, f1, &err);
             // max norm of the scaled error estimate (stricter than Hairer's RMS norm)
             double e = 0.0;
-            for (int i = 0; i < N; ++i) {
-                const double sc = (scaled_atol_ ? set_.atol * atol_scale_[i] : set_.atol) +
-                                  set_.rtol * std::max(std::abs(y_[i]), std::abs(y1[i]));
-                e = std::max(e, std::abs(err[i]) / sc);
-            }
+            for (int i = 0; i < N; ++i) e = std::max(e, std::abs(err[i]) / this->error_scale(i, y1));
             if (std::isnan(err.sum())) e = err.sum();
             if (!std::isfinite(e)) {
                 if (!y1.allFinite() && h_ > 0) {  // overflow in a too-long step: shrink and retry
@@ -80,28 +61,15 @@ public:
             constexpr double safe = 0.9, fac_min = 0.2, fac_max = 10.0;
             const double shrink = std::sqrt(std::sqrt(std::max(e, 1e-300)));
             if (e <= 1.0) {
-                double hnew = h_ * std::clamp(safe / shrink, fac_min, fac_max);
-                if (last_rejected_) hnew = std::min(hnew, h_);
-                s_prev_ = s_, y_prev_ = y_, f_prev_ = f_, h_prev_ = h_;
-                s_ += h_, y_ = y1, f_ = f1;
-                h_ = hnew;
-                last_rejected_ = false;
-                ++stats_.steps;
+                this->accept(y1, f1, h_ * std::clamp(safe / shrink, fac_min, fac_max));
                 return StepStatus::ok;
             }
-            h_ *= std::clamp(safe / shrink, fac_min, 1.0);
-            last_rejected_ = true;
-            ++stats_.rejected;
+            this->reject(std::clamp(safe / shrink, fac_min, 1.0));
         }
     }
 
     // Locates where component `i` crosses `level` within the last accepted step (the caller saw
     // the sign change). Returns the state there; the integrator itself is not moved.
-    struct Located {
-        double s;
-        Vec y;
-        Vec f;
-    };
     // `theta_hi` < 1 restricts the search to the first part of the step (for a level crossed
     // twice within one step: the caller brackets the first crossing, g(theta_hi) on the far side).
     Located locate(int i, double level, double theta_hi = 1.0) {
@@ -142,84 +110,29 @@ public:
     // |g| <= g_tol or a relative step-length bracket of 1e-14.
     template <class G>
     Located locate_fn(G&& g, double g_tol = 0.0) {
-        double lo = 0.0, hi = h_prev_;
-        double glo = g(y_prev_, f_prev_);
-        double ghi = g(y_, f_);
+        IllinoisBracket b{0.0, h_prev_, g(y_prev_, f_prev_), g(y_, f_)};
         Located out{s_, y_, f_};
-        int side = 0;
         double h_last = -1.0;
-        if ((glo > 0) == (ghi > 0)) {  // no sign change (a switch left g at rounding level): stay at the start
+        if ((b.glo > 0) == (b.ghi > 0)) {  // no sign change (a switch left g at rounding level): stay at the start
             out.s = s_prev_, out.y = y_prev_, out.f = f_prev_;
             return out;
         }
         for (int k = 0; k < 60; ++k) {
-            double h = (glo * hi - ghi * lo) / (glo - ghi);
-            if (!(h > lo && h < hi)) h = 0.5 * (lo + hi);
+            const double h = b.next();
             attempt(y_prev_, f_prev_, h, out.y, out.f, nullptr);
             ++stats_.event_iterations;
             out.s = s_prev_ + h;
             const double gv = g(out.y, out.f);
             const bool still = std::abs(h - h_last) <= 1e-13 * std::abs(h_prev_);
             h_last = h;
-            if (std::abs(gv) <= g_tol || still || hi - lo <= 1e-14 * std::abs(h_prev_)) break;
-            if ((gv > 0) == (glo > 0)) {
-                lo = h, glo = gv;
-                if (side == -1) ghi *= 0.5;
-                side = -1;
-            } else {
-                hi = h, ghi = gv;
-                if (side == 1) glo *= 0.5;
-                side = 1;
-            }
+            if (std::abs(gv) <= g_tol || still || b.hi - b.lo <= 1e-14 * std::abs(h_prev_)) break;
+            b.update(h, gv);
         }
         return out;
     }
     // Restarts from a located (or modified) state, e.g. after a mode switch at an event.
-    void restart(double s0, const Vec& y0, double step) {
-        s_ = s0;
-        y_ = y0;
-        eval(y_, f_);
-        last_rejected_ = false;
-        h_ = step > 0.0 ? step : initial_step();
-        s_prev_ = s_, y_prev_ = y_, f_prev_ = f_, h_prev_ = 0.0;
-    }
-    // Changes the tolerances from the next step on (e.g. looser once an episode's outcome is decided).
-    void set_tolerances(double rtol, double atol) { set_.rtol = rtol, set_.atol = atol; }
-    // Caps the step length from the next step on (<= 0: no cap), e.g. so that no event can be
-    // crossed twice within one step.
-    void set_max_step(double h) { h_max_ = h > 0.0 ? h : std::numeric_limits<double>::infinity(); }
-    // Per-component scales of the absolute tolerance (atol * scale[i]), for states of unequal size.
-    void set_atol_scale(const Vec& scale) { atol_scale_ = scale, scaled_atol_ = true; }
-    // The right-hand side with its current mode (for event functions and diagnostics).
-    Rhs& rhs() { return rhs_; }
-    double s() const { return s_; }
-    double s_prev() const { return s_prev_; }
-    double last_step() const { return h_prev_; }
-    const Vec& y() const { return y_; }
-    const Vec& f() const { return f_; }
-    const Vec& y_prev() const { return y_prev_; }
-    double next_step() const { return h_; }
-    const Dopri5Stats& stats() const { return stats_; }
-
+    void restart(double s0, const Vec& y0, double step) { this->start_at(s0, y0, step); }
 private:
-    void eval(const Vec& y, Vec& f) {
-        rhs_(y, f);
-        ++stats_.rhs_evals;
-    }
-
-    double initial_step() {
-        // Hairer's starting-step heuristic (Solving ODEs I, II.4), first part.
-        double d0 = 0.0, d1 = 0.0;
-        for (int i = 0; i < N; ++i) {
-            const double sc = set_.atol + set_.rtol * std::abs(y_[i]);
-            d0 += (y_[i] / sc) * (y_[i] / sc);
-            d1 += (f_[i] / sc) * (f_[i] / sc);
-        }
-        d0 = std::sqrt(d0 / N), d1 = std::sqrt(d1 / N);
-        double h = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
-        return std::min(h, 1e3);
-    }
-
     // One Dormand-Prince step from (y, f) of length h; f1 = f(y1) (first-same-as-last).
     void attempt(const Vec& y, const Vec& f, double h, Vec& y1, Vec& f1, Vec* err) {
         static constexpr double a21 = 1.0 / 5.0;
@@ -263,17 +176,6 @@ private:
                (3 * t2 - 2 * th) * d1;
     }
 
-    Rhs rhs_;
-    Dopri5Settings set_;
-    double s_ = 0.0, h_ = 0.0;
-    bool last_rejected_ = false;
-    Vec y_, f_;
-    double s_prev_ = 0.0, h_prev_ = 0.0;
-    Vec y_prev_, f_prev_;
-    Dopri5Stats stats_;
-    Vec atol_scale_ = Vec::Ones();
-    bool scaled_atol_ = false;
-    double h_max_ = std::numeric_limits<double>::infinity();
 };
 
 }  // namespace fiberstick::numerics

@@ -1,0 +1,151 @@
+#pragma once
+// What the embedded explicit Runge-Kutta pairs (dopri5.hpp, dop853.hpp) share: settings,
+// statistics, the state of the last accepted step, the starting-step heuristic, the error scale
+// and the accessors their callers use.
+#include <Eigen/Core>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+namespace fiberstick::numerics {
+
+struct Dopri5Settings {
+    double rtol = 1e-8;
+    double atol = 1e-12;
+    std::int64_t max_steps = 200000;
+    double initial_step = 0.0;  // 0 = estimated from the right-hand side
+};
+
+struct Dopri5Stats {
+    std::int64_t steps = 0;          // accepted steps
+    std::int64_t rejected = 0;       // rejected step attempts
+    std::int64_t rhs_evals = 0;
+    std::int64_t event_iterations = 0;  // RK steps spent locating events
+};
+
+enum class StepStatus { ok, too_many_steps, step_underflow, not_finite };
+
+// A bracket [lo, hi] of a sign change of g, narrowed by the Illinois method (regula falsi with
+// the stale end's value halved).
+struct IllinoisBracket {
+    double lo, hi, glo, ghi;
+    int side = 0;
+    // the next trial point (the false-position point, or the midpoint if that falls outside)
+    double next() const {
+        const double t = (glo * hi - ghi * lo) / (glo - ghi);
+        return t > lo && t < hi ? t : 0.5 * (lo + hi);
+    }
+    void update(double t, double g) {
+        if ((g > 0) == (glo > 0)) {
+            lo = t, glo = g;
+            if (side == -1) ghi *= 0.5;
+            side = -1;
+        } else {
+            hi = t, ghi = g;
+            if (side == 1) glo *= 0.5;
+            side = 1;
+        }
+    }
+};
+
+template <int N, class Rhs>
+class RkCore {
+public:
+    using Vec = Eigen::Matrix<double, N, 1>;
+    struct Located {
+        double s;
+        Vec y;
+        Vec f;
+    };
+
+    RkCore(Rhs rhs, const Dopri5Settings& settings) : rhs_(rhs), set_(settings) {}
+
+    // Changes the tolerances from the next step on (e.g. looser once an episode's outcome is decided).
+    void set_tolerances(double rtol, double atol) { set_.rtol = rtol, set_.atol = atol; }
+    // Caps the step length from the next step on (<= 0: no cap), e.g. so that no event can be
+    // crossed twice within one step.
+    void set_max_step(double h) { h_max_ = h > 0.0 ? h : std::numeric_limits<double>::infinity(); }
+    // Per-component scales of the absolute tolerance (atol * scale[i]), for states of unequal size.
+    void set_atol_scale(const Vec& scale) { atol_scale_ = scale, scaled_atol_ = true; }
+    // The right-hand side with its current mode (for event functions and diagnostics).
+    Rhs& rhs() { return rhs_; }
+    double s() const { return s_; }
+    double s_prev() const { return s_prev_; }
+    double last_step() const { return h_prev_; }
+    const Vec& y() const { return y_; }
+    const Vec& f() const { return f_; }
+    const Vec& y_prev() const { return y_prev_; }
+    double next_step() const { return h_; }
+    const Dopri5Stats& stats() const { return stats_; }
+
+protected:
+    void eval(const Vec& y, Vec& f) {
+        rhs_(y, f);
+        ++stats_.rhs_evals;
+    }
+
+    // Hairer's starting-step heuristic (Solving ODEs I, II.4), first part.
+    double initial_step() const {
+        double d0 = 0.0, d1 = 0.0;
+        for (int i = 0; i < N; ++i) {
+            const double sc = set_.atol + set_.rtol * std::abs(y_[i]);
+            d0 += (y_[i] / sc) * (y_[i] / sc);
+            d1 += (f_[i] / sc) * (f_[i] / sc);
+        }
+        d0 = std::sqrt(d0 / N), d1 = std::sqrt(d1 / N);
+        double h = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+        return std::min(h, 1e3);
+    }
+
+    // The error scale of component i for a step from y_ to y1.
+    double error_scale(int i, const Vec& y1) const {
+        return (scaled_atol_ ? set_.atol * atol_scale_[i] : set_.atol) + set_.rtol * std::max(std::abs(y_[i]), std::abs(y1[i]));
+    }
+
+    // A (re)start at (s0, y0) with a first step `step` (<= 0: estimated).
+    void start_at(double s0, const Vec& y0, double step) {
+        s_ = s0;
+        y_ = y0;
+        eval(y_, f_);
+        last_rejected_ = false;
+        h_ = step > 0.0 ? step : initial_step();
+        s_prev_ = s_, y_prev_ = y_, f_prev_ = f_, h_prev_ = 0.0;
+    }
+
+    // Step bookkeeping: an accepted step to (y1, f1), the next one proposed as h_new (not longer
+    // than this one right after a rejection); a rejected one retried `factor` times as long.
+    void accept(const Vec& y1, const Vec& f1, double h_new) {
+        if (last_rejected_) h_new = std::min(h_new, h_);
+        s_prev_ = s_, y_prev_ = y_, f_prev_ = f_, h_prev_ = h_;
+        s_ += h_, y_ = y1, f_ = f1;
+        h_ = h_new;
+        last_rejected_ = false;
+        ++stats_.steps;
+    }
+    void reject(double factor) {
+        h_ *= factor;
+        last_rejected_ = true;
+        ++stats_.rejected;
+    }
+
+    // No step may be taken (shorter than rounding allows).
+    bool step_too_small() const {
+        return !(h_ > 16.0 * std::numeric_limits<double>::epsilon() * std::max(1.0, std::abs(s_)));
+    }
+
+    Rhs rhs_;
+    Dopri5Settings set_;
+    double s_ = 0.0, h_ = 0.0;
+    bool last_rejected_ = false;
+    Vec y_, f_;
+    double s_prev_ = 0.0, h_prev_ = 0.0;
+    Vec y_prev_, f_prev_;
+    Dopri5Stats stats_;
+    Vec atol_scale_ = Vec::Ones();
+    bool scaled_atol_ = false;
+    double h_max_ = std::numeric_limits<double>::infinity();
+};
+
+}  // namespace fiberstick::numerics

@@ -1,0 +1,100 @@
+// The 8th-order Dormand-Prince integrator against closed forms.
+#include "numerics/dop853.hpp"
+#include "numerics/dopri5.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+using namespace fiberstick::numerics;
+using Vec1 = Eigen::Matrix<double, 1, 1>;
+using Vec2 = Eigen::Matrix<double, 2, 1>;
+
+namespace {
+struct Oscillator {  // y'' = -y
+    void operator()(const Vec2& y, Vec2& f) const { f << y[1], -y[0]; }
+};
+struct Blowup {  // y' = y^2, y(0) = 1/2: y = 1 / (2 - s)
+    void operator()(const Vec1& y, Vec1& f) const { f[0] = y[0] * y[0]; }
+};
+}  // namespace
+
+TEST(Dop853, HarmonicOscillatorToTolerance) {
+    for (double rtol : {1e-6, 1e-9, 1e-12}) {
+        Dop853<2, Oscillator> ode(Oscillator{}, {rtol, rtol * 1e-3, 100000, 0.0});
+        ode.init(0.0, Vec2(1.0, 0.0));
+        while (ode.s() < 10.0) ASSERT_EQ(ode.step(), StepStatus::ok);
+        const double s = ode.s();
+        EXPECT_NEAR(ode.y()[0], std::cos(s), 100 * rtol) << rtol;
+        EXPECT_NEAR(ode.y()[1], -std::sin(s), 100 * rtol) << rtol;
+    }
+}
+
+TEST(Dop853, FewerStepsThanDopri5AtTightTolerance) {
+    auto steps = [](auto ode) {
+        ode.init(0.0, Vec2(1.0, 0.0));
+        while (ode.s() < 20.0) EXPECT_EQ(ode.step(), StepStatus::ok);
+        return ode.stats().rhs_evals;
+    };
+    const Dopri5Settings set{1e-10, 1e-13, 100000, 0.0};
+    EXPECT_LT(2 * steps(Dop853<2, Oscillator>(Oscillator{}, set)), steps(Dopri5<2, Oscillator>(Oscillator{}, set)));
+}
+
+TEST(Dop853, EighthOrderConvergenceWithFixedSteps) {
+    // error of a fixed-step run over [0, 1] of a nonlinear equation falls by ~2^8 per halving of h
+    auto error_with = [](int n) {
+        double s = 0.0;
+        Vec1 y(0.5);
+        for (int k = 0; k < n; ++k) {  // rtol = atol = 1: every step is accepted
+            Dop853<1, Blowup> one(Blowup{}, {1.0, 1.0, 1, 1.0 / n});
+            one.init(s, y);
+            EXPECT_EQ(one.step(), StepStatus::ok);
+            s = one.s(), y = one.y();
+        }
+        return std::abs(y[0] - 1.0);
+    };
+    const double e1 = error_with(4), e2 = error_with(8), e3 = error_with(16);
+    EXPECT_NEAR(std::log2(e1 / e2), 8.0, 0.6);
+    EXPECT_NEAR(std::log2(e2 / e3), 8.0, 0.6);
+}
+
+TEST(Dop853, EventLocationIsAccurateToTheMethod) {
+    // y = cos s crosses 0 at pi/2; y' = -sin s crosses 0 at pi; at loose and tight tolerances
+    for (double rtol : {1e-6, 1e-12}) {
+        Dop853<2, Oscillator> ode(Oscillator{}, {rtol, rtol * 1e-3, 100000, 0.0});
+        ode.init(0.0, Vec2(1.0, 0.0));
+        int found = 0;
+        while (found < 3) {
+            ASSERT_EQ(ode.step(), StepStatus::ok);
+            if (found == 0 && ode.y_prev()[0] > 0 && ode.y()[0] <= 0) {
+                const auto at = ode.locate(0, 0.0);
+                EXPECT_NEAR(at.s, std::numbers::pi / 2, 10 * rtol);
+                EXPECT_NEAR(at.y[0], 0.0, 1e-15);  // on the level (Newton with full steps)
+                EXPECT_NEAR(at.y[1], -1.0, 10 * rtol);
+                EXPECT_NEAR(at.f[1], -at.y[0], 1e-15);  // f is the right-hand side at the located state
+                ++found;
+            }
+            if (found == 1 && ode.y_prev()[1] < 0 && ode.y()[1] >= 0) {
+                const auto at = ode.locate(1, 0.0);
+                EXPECT_NEAR(at.s, std::numbers::pi, 10 * rtol);
+                ++found;
+            }
+            // a general function: y0 - y1 = sqrt2 sin(s + pi/4) crosses 0 upward at 7 pi / 4 (dense output, then a full step)
+            if (found == 2 && ode.y_prev()[0] - ode.y_prev()[1] < 0 && ode.y()[0] - ode.y()[1] >= 0) {
+                const auto at = ode.locate_fn([](const Vec2& y, const Vec2&) { return y[0] - y[1]; });
+                EXPECT_NEAR(at.s, 1.75 * std::numbers::pi, 10 * rtol);
+                EXPECT_NEAR(at.y[0], std::cos(at.s), 10 * rtol);
+                ++found;
+            }
+        }
+    }
+}
+
+TEST(Dop853, ReportsTooManySteps) {
+    Dop853<2, Oscillator> ode(Oscillator{}, {1e-12, 1e-15, 3, 0.0});
+    ode.init(0.0, Vec2(1.0, 0.0));
+    StepStatus st = StepStatus::ok;
+    for (int k = 0; k < 5 && st == StepStatus::ok; ++k) st = ode.step();
+    EXPECT_EQ(st, StepStatus::too_many_steps);
+}
