@@ -69,14 +69,14 @@ double contact_w_slope(const Setup& s, double FN) {
     if (s.adhesive) return 1.0 + FN / s.FC > 0.0 ? 0.25 / (s.FC * std::sqrt(1.0 + FN / s.FC)) : 0.0;
     return FN > 0.0 ? std::cbrt(FN) / (3.0 * FN) : 0.0;
 }
-double contact_radius_slope(const Setup& s, double w) {
-    if (s.adhesive) return s.a0 * (2.0 / 3.0) / std::cbrt(w);
-    return s.hertz_a;
-}
-// Contact radius (normalised) from contact_w.
-double contact_radius(const Setup& s, double w) {
-    if (s.adhesive) return s.a0 * std::cbrt(w * w);
-    return s.hertz_a * w;
+// Contact radius (normalised) from contact_w, and its slope d a / d w.
+struct ContactRadius {
+    double a, slope;
+};
+ContactRadius contact_radius(const Setup& s, double w) {
+    if (!s.adhesive) return {s.hertz_a * w, s.hertz_a};
+    const double c = std::cbrt(w);  // a = a0 w^(2/3)
+    return {s.a0 * c * c, s.a0 * (2.0 / 3.0) / c};
 }
 
 struct Model {
@@ -129,14 +129,19 @@ struct Model {
         Vector3d fc[6], tc[6];  // force and torque per unit reaction
         for (int j = 0; j < 6; ++j) fc[j].setZero(), tc[j].setZero();
         const bool stuck_s = m.slide == Res::stuck, stuck_r = m.roll == Res::stuck, stuck_t = m.twist == Res::stuck;
-        double FN = -e.ext.force.dot(n);  // first guess for the lagged limits
+        // only the rolling and twisting slip limits depend on F_N nonlinearly
+        const bool nonlinear = m.roll == Res::slipping || m.twist == Res::slipping;
+        // first guess for the lagged limits: the last evaluation's F_N (the stages of a step lie
+        // close together), else the external load's
+        double FN = nonlinear && std::isfinite(fn_guess) ? fn_guess : -e.ext.force.dot(n);
         Vec6 z = Vec6::Zero();
         for (int iter = 0; iter < 6; ++iter) {
             // Newton on the F_N-dependence of the slipping limits: linearised about the guess
             const double w = contact_w(s, FN);
-            const double a = contact_radius(s, w);
+            const ContactRadius cr = contact_radius(s, w);
+            const double a = cr.a;
             const double dw = contact_w_slope(s, FN);
-            const double da = contact_radius_slope(s, w) * dw;
+            const double da = cr.slope * dw;
             // Dominik & Tielens rolling limit 4 F_C (a/a0)^(3/2) theta_c R
             e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
             const double dMrc = s.adhesive ? 4.0 * s.FC * dw * s.theta_c * s.R : 0.0;
@@ -188,13 +193,12 @@ struct Model {
             e.acc = f0, e.alpha = t0;
             for (int j = 0; j < 6; ++j) e.acc += z[j] * fc[j], e.alpha += z[j] * tc[j];
             e.alpha /= s.I;
-            // only the rolling and twisting slip limits depend on F_N nonlinearly
-            const bool nonlinear = m.roll == Res::slipping || m.twist == Res::slipping;
             if (!nonlinear || change <= 1e-13 * (std::abs(FN) + s.FC + 1e-300)) break;
         }
         e.FN = FN;
+        if (nonlinear) fn_guess = FN;
         const double w = contact_w(s, FN);
-        const double a = contact_radius(s, w);
+        const double a = contact_radius(s, w).a;
         e.Flim = s.mu * std::abs(FN + 2.0 * s.FC);
         e.Mtc = s.twist_factor * a * e.Flim;
         e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
@@ -210,6 +214,7 @@ struct Model {
     // The last right-hand side's evaluation: after an accepted dopri5 step that is the state at
     // the step's end (first-same-as-last), so the event checks need no evaluation of their own.
     mutable State last{};
+    mutable double fn_guess = std::numeric_limits<double>::quiet_NaN();  // F_N of the last nonlinear solve
     void operator()(const Vec& y, Vec& f) const {
         State& e = last;
         evaluate(y, e);
