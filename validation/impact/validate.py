@@ -618,11 +618,12 @@ def step_workprec(a):
     info["oblique"] = rows
     pts = []
     for r in rows:
-        if r["method"] in ("oblique_dopri5",):
+        if r["method"] in ("oblique_dopri5", "oblique_dop853"):
             t = float(r["median_or_cpu_us"])
-            pts.append(dict(method="oblique dopri5: exit velocity", setting=f"rtol {r['rtol_or_case']}", time=t,
+            name = r["method"].replace("oblique_", "oblique ")
+            pts.append(dict(method=f"{name}: exit velocity", setting=f"rtol {r['rtol_or_case']}", time=t,
                             error=float(r["max_error_velocity"])))
-            pts.append(dict(method="oblique dopri5: exit spin (r_p|Δω|/|v|)", setting=f"rtol {r['rtol_or_case']}",
+            pts.append(dict(method=f"{name}: exit spin (r_p|Δω|/|v|)", setting=f"rtol {r['rtol_or_case']}",
                             time=t, error=float(r["max_error_spin"])))
     png2 = os.path.join(OUT, "work_precision_oblique.png")
     plot_generic(pts, png2, "median time per oblique impact (µs)", "max error over 36 rebounds (relative to |v_in|)",
@@ -1096,11 +1097,16 @@ def step_report(a):
     A("")
     A(img(W["oblique_png"], "work-precision of oblique impacts"))
     A("")
-    ob8 = [r for r in W["oblique"] if r["method"] == "oblique_dopri5" and float(r["rtol_or_case"]) == 1e-8]
+    # the default integrator of the 3-D model (solver.contact.method = "auto") is dop853
+    ob8 = [r for r in W["oblique"] if r["method"] == "oblique_dop853" and float(r["rtol_or_case"]) == 1e-8]
+    od8 = [r for r in W["oblique"] if r["method"] == "oblique_dopri5" and float(r["rtol_or_case"]) == 1e-8]
     st = [float(r["median_or_cpu_us"]) for r in W["oblique"] if r["method"] == "stuck_to_rest"]
     if ob8:
         t8 = float(ob8[0]["median_or_cpu_us"])
-        A(f"Headline: {t8:.0f} µs per oblique impact at rtol 1e-8 (error {float(ob8[0]['max_error_velocity']):.1e}) — "
+        other = (f" (dopri5: {float(od8[0]['median_or_cpu_us']):.0f} µs, error {float(od8[0]['max_error_velocity']):.1e})"
+                 if od8 else "")
+        A(f"Headline: {t8:.0f} µs per oblique impact at rtol 1e-8 by dop853, the default (error "
+          f"{float(ob8[0]['max_error_velocity']):.1e}){other} — "
           f"target ≤ 100 µs {'met' if t8 <= 100 else 'NOT met'}; stuck particles to rest {min(st):.0f}–{max(st):.0f} µs "
           f"CPU (target ≤ 1 ms {'met' if max(st) <= 1000 else 'NOT met'}). The error falls ×10 per ×10 in rtol.")
         A("")
