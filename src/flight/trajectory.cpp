@@ -174,6 +174,15 @@ struct FlightSystem final : sundials::OdeSystem {
         const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
         return Eigen::Vector3d(-y[2] * c + rho * y[3] * sn, y[2] * sn + rho * y[3] * c, n == 6 ? y[5] : 0.0);
     }
+    // Position and velocity together (one sine and cosine).
+    struct Cartesian {
+        Eigen::Vector3d X, V;
+    };
+    Cartesian cartesian(const double* y) const {
+        const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
+        return {Eigen::Vector3d(-rho * c, rho * sn, n == 6 ? y[4] : 0.0),
+                Eigen::Vector3d(-y[2] * c + rho * y[3] * sn, y[2] * sn + rho * y[3] * c, n == 6 ? y[5] : 0.0)};
+    }
     // Smallest |X - c_i|^2 - (R + r_i)^2 over the watched spheres, capped at 1 (a_f^2): negative
     // inside a contact distance; continuous as the nearest sphere changes.
     double obstacle_clearance(const Eigen::Vector3d& X, std::size_t* nearest = nullptr) const {
@@ -371,12 +380,12 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             return r;
         }
     }
-    // Upper bound of the path length of the step from (y_a) to (y_b) of length h: its largest
-    // end speed plus the change of velocity, with a tenth to spare.
-    auto path_bound = [&](const double* ya, const double* yb, double h) {
-        const Eigen::Vector3d Va = s.velocity(ya), Vb = s.velocity(yb);
+    // Upper bound of the path length of a step of length h with end velocities Va and Vb: its
+    // largest end speed plus the change of velocity, with a tenth to spare.
+    auto path_bound = [](const Eigen::Vector3d& Va, const Eigen::Vector3d& Vb, double h) {
         return 1.1 * h * (std::max(Va.norm(), Vb.norm()) + (Vb - Va).norm());
     };
+    FlightSystem::Cartesian ca = s.cartesian(y_prev.data());  // at the step's start
     // The sign change of f inside [t_a, t_b] (f(t_a) = fa and f(t_b) = fb of opposite signs, or
     // fb = 0), located on CVODE's interpolant by the Illinois method, as CVODE locates its roots:
     // to its time tolerance 100 u (|t| + |h|) for a contact, to 1e-7 of the interval for a closest
@@ -443,10 +452,11 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         // t -> infinity (below the critical Stokes number); the gap is down to ~1e-200 a_f
         if (s.R == 0.0 && y[0] > 0.0 && y[0] < 1e-200) return finish(FlightEnd::time_limit);
 
+        const FlightSystem::Cartesian cb = s.cartesian(y.data());  // at the step's end
+        const Eigen::Vector3d &Xa = ca.X, &Xb = cb.X, &Vb = cb.V;
         // the range of the query: a step whose path may have left it is flown again
         if (s.obstacles) {
-            const Eigen::Vector3d Xa = s.position(y_prev.data()), Xb = s.position(y.data());
-            const double L = path_bound(y_prev.data(), y.data(), h);
+            const double L = path_bound(ca.V, Vb, h);
             if (0.5 * ((Xa - s.query_point).norm() + (Xb - s.query_point).norm() + L) > safe_range) {
                 // the step may have passed a sphere nobody watched: fly it again from a new query
                 cv.reinit(t_prev, std::span<const double>(y_prev.data(), s.n));
@@ -463,7 +473,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             bool hit_fiber = false;
             std::size_t hit_sphere = 0;
             std::array<double, 6> y_hit{};
-            const double L = s.obstacles || (y_prev[2] < 0.0 && y[2] >= 0.0) ? path_bound(y_prev.data(), y.data(), h) : 0.0;
+            const double L = s.obstacles || (y_prev[2] < 0.0 && y[2] >= 0.0) ? path_bound(ca.V, Vb, h) : 0.0;
             // the fiber: the radial speed turns outward; the path stays out of reach when the
             // mean of its end gaps less half its length exceeds the contact gap
             if (y_prev[2] < 0.0 && y[2] >= 0.0 && 0.5 * (y_prev[0] + y[0] - L) <= s.R) {
@@ -475,14 +485,14 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
                 }
             }
             if (s.obstacles) {
-                const Eigen::Vector3d Xa = s.position(y_prev.data()), Xb = s.position(y.data()), Vb = s.velocity(y.data());
                 for (std::size_t i = 0; i < s.centre.size(); ++i) {
                     const Eigen::Vector3d c = s.centre[i];
                     const double rate_b = (Xb - c).dot(Vb);
                     if (m.approach[i] < 0.0 && rate_b >= 0.0 &&
                         0.5 * ((Xa - c).norm() + (Xb - c).norm() - L) <= std::sqrt(s.reach2[i])) {
                         const double tc = sign_change(t_prev, t, m.approach[i], rate_b, [&](const double* yy) {
-                            return (s.position(yy) - c).dot(s.velocity(yy));
+                            const FlightSystem::Cartesian q = s.cartesian(yy);
+                            return (q.X - c).dot(q.V);
                         }, false);
                         auto gap = [&](const double* yy) { return (s.position(yy) - c).squaredNorm() - s.reach2[i]; };
                         if (gap(m.y_work.data()) < 0.0) {
@@ -505,7 +515,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             if (res.roots[0] < 0) return finish(FlightEnd::fiber_contact);
             if (s.obstacles && res.roots[s.obstacle_root()] < 0) {
                 std::size_t i = 0;
-                s.obstacle_clearance(s.position(y.data()), &i);
+                s.obstacle_clearance(Xb, &i);
                 FlightResult& out = finish(FlightEnd::deposit_contact);
                 deposit_contact_at(y.data(), i);
                 return out;
@@ -514,11 +524,12 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         }
         if (s.obstacles) {
             // the next step: a new query if it could leave 0.8 of the safe range
-            const double next_path = 1.1 * s.velocity(y.data()).norm() * cv.next_step();
-            if ((s.position(y.data()) - s.query_point).norm() + next_path > 0.8 * safe_range) refresh(y.data(), next_path);
+            const double next_path = 1.1 * Vb.norm() * cv.next_step();
+            if ((Xb - s.query_point).norm() + next_path > 0.8 * safe_range) refresh(y.data(), next_path);
         }
         t_prev = t;
         std::copy(y.begin(), y.end(), y_prev.begin());
+        ca = cb;
     }
 }
 
