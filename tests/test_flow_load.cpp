@@ -78,7 +78,7 @@ TEST(FlowLoad, ExpandedLoadWithinItsErrorBoundNearTheFiber) {
                 const impact::Load le = expanded.at(0.0, x, v, w), lx = exact.at(0.0, x, v, w);
                 // force error / (m / tau_p) is the fluid velocity's error; torque error / (pi mu d^3 / 2) the vorticity's
                 worst_u = std::max(worst_u, (le.force - lx.force).norm() * p.relaxation_time / p.mass);
-                worst_w = std::max(worst_w, (le.torque - lx.torque).norm() / (0.5 * exact.with_fluid({}, 1.0, {}, {}).torque.z()));
+                worst_w = std::max(worst_w, (le.torque - lx.torque).norm() / (0.5 * exact.with_fluid(Eigen::Vector2d::Zero(), 1.0, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()).torque.z()));
             }
             EXPECT_EQ(expanded.samples(), before);
             // stated bounds ~ (radius/a)^2 U0 and (radius/a)^2 U0/a, with the field's own constants (< 10)

@@ -11,6 +11,7 @@ FlowLoad::FlowLoad(const FlowField& flow, const ParticleInFlow& particle, double
     rotational_drag_ = std::numbers::pi * viscosity * d * d * d;
     const double U = flow.velocity(), a = flow.fiber_radius();
     gravity_ = particle.gravity_hat * (U * U / a);
+    weight_ = p_.mass * gravity_;
 }
 
 impact::Load FlowLoad::at(double, const Eigen::Vector3d& x, const Eigen::Vector3d& v, const Eigen::Vector3d& omega) const {
@@ -18,20 +19,10 @@ impact::Load FlowLoad::at(double, const Eigen::Vector3d& x, const Eigen::Vector3
     return with_fluid(f.velocity, f.vorticity, v, omega);
 }
 
-impact::Load FlowLoad::with_fluid(const Eigen::Vector2d& uf, double vorticity, const Eigen::Vector3d& v,
-                                  const Eigen::Vector3d& omega) const {
-    const Eigen::Vector3d u(uf.x(), uf.y(), 0.0);
-    const Eigen::Vector3d rel = u - v;
-    double factor = 1.0;
-    if (p_.schiller_naumann) {
-        // Schiller & Naumann (1933): f = 1 + 0.15 Re_p^0.687
-        const double re = p_.particle_reynolds_per_speed * rel.norm() / flow_->velocity();
-        factor = 1.0 + 0.15 * std::pow(re, 0.687);
-    }
-    impact::Load l;
-    l.force = p_.mass * (factor / p_.relaxation_time) * rel + p_.mass * gravity_;
-    l.torque = rotational_drag_ * (Eigen::Vector3d(0.0, 0.0, 0.5 * vorticity) - omega);
-    return l;
+double FlowLoad::schiller_naumann_factor(const Eigen::Vector3d& rel) const {
+    // Schiller & Naumann (1933): f = 1 + 0.15 Re_p^0.687
+    const double re = p_.particle_reynolds_per_speed * rel.norm() / flow_->velocity();
+    return 1.0 + 0.15 * std::pow(re, 0.687);
 }
 
 ExpandedFlowLoad::ExpandedFlowLoad(const FlowLoad& exact, double radius) : exact_(&exact), radius2_(radius * radius) {}

@@ -16,15 +16,25 @@ public:
     impact::Load at(double t, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
                     const Eigen::Vector3d& omega) const override;
     // The load with the fluid's velocity u and vorticity given (x-y plane of the fiber).
-    impact::Load with_fluid(const Eigen::Vector2d& u, double vorticity, const Eigen::Vector3d& v,
-                            const Eigen::Vector3d& omega) const;
+    // (Inline: the contact's right-hand side calls it at every evaluation.)
+    impact::Load with_fluid(const Eigen::Vector2d& uf, double vorticity, const Eigen::Vector3d& v,
+                            const Eigen::Vector3d& omega) const {
+        const Eigen::Vector3d rel = Eigen::Vector3d(uf.x(), uf.y(), 0.0) - v;
+        const double factor = p_.schiller_naumann ? schiller_naumann_factor(rel) : 1.0;
+        impact::Load l;
+        l.force = p_.mass * (factor / p_.relaxation_time) * rel + weight_;
+        l.torque = rotational_drag_ * (Eigen::Vector3d(0.0, 0.0, 0.5 * vorticity) - omega);
+        return l;
+    }
     const FlowField& flow() const { return *flow_; }
 
 private:
+    double schiller_naumann_factor(const Eigen::Vector3d& rel) const;  // f(Re_p) at the slip rel
     const FlowField* flow_;
     ParticleInFlow p_;
-    double rotational_drag_;  // pi mu d^3
+    double rotational_drag_;   // pi mu d^3
     Eigen::Vector3d gravity_;  // m/s^2
+    Eigen::Vector3d weight_;   // m g, N
 };
 
 // The same load with the fluid velocity and vorticity from first-order Taylor expansions about a

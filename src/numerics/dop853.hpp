@@ -144,7 +144,7 @@ public:
             }
             // Elementary controller h (safe / err)^(1/8), clamped to [1/3, 6] (DOP853's defaults).
             constexpr double safe = 0.9, fac_min = 1.0 / 3.0, fac_max = 6.0;
-            const double fac = std::pow(std::max(e, 1e-300), 1.0 / 8.0);
+            const double fac = std::sqrt(std::sqrt(std::sqrt(std::max(e, 1e-300))));  // err^(1/8); pow() cost more
             if (e <= 1.0) {
                 Vec f1;
                 eval(y1, f1);  // k13: the next step's first stage
@@ -162,11 +162,7 @@ public:
     // correction of the step length (to first order in it), so it meets the level.
     Located locate(int i, double level, double theta_hi = 1.0) {
         prepare_dense();
-        Vec y, f;
-        auto g = [&](double th) {
-            dense(th, y, f);
-            return y[i] - level;
-        };
+        auto g = [&](double th) { return dense_component(th, i) - level; };
         const double h = illinois(g, 0.0, theta_hi, y_prev_[i] - level, g(theta_hi)) * h_prev_;
         Located out;
         full_step(h, out);
@@ -280,6 +276,13 @@ private:
         }
         y = p;
         dy = dp / h_prev_;
+    }
+    // One component of the dense output (the same nesting).
+    double dense_component(double th, int i) const {
+        const double th1 = 1.0 - th;
+        double p = r_[7][i];
+        for (int k = 6; k >= 0; --k) p = r_[k][i] + ((k % 2) == 1 ? th1 : th) * p;
+        return p;
     }
     // Illinois on the step fraction th in [lo, hi] for g(th); returns the fraction past the change.
     template <class G>
