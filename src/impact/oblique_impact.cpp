@@ -136,6 +136,8 @@ struct Params {
     const ExternalLoad* load = nullptr;
     Vector3d x0 = Vector3d::Zero();
     double L = 1.0, Tu = 1.0, Fu = 1.0;
+    // reciprocals for the right-hand side (set with the above by make_frame)
+    double inv_I = 1.0, vu = 1.0, inv_Tu = 1.0, inv_Fu = 1.0, inv_FuL = 1.0;
 };
 
 // Everything the right-hand side computes at a state, for events and mode switches.
@@ -176,8 +178,9 @@ struct FullModel {
             Vector3d vt = v;
             if (p.kind == TargetKind::fiber) c -= c.dot(p.dir) * p.dir, vt -= vt.dot(p.dir) * p.dir;
             const double rho = c.norm();
-            e.n = c / rho;
-            e.ndot = (vt - vt.dot(e.n) * e.n) / rho;
+            const double inv_rho = 1.0 / rho;
+            e.n = c * inv_rho;
+            e.ndot = (vt - vt.dot(e.n) * e.n) * inv_rho;
         }
         const Vector3d& n = e.n;
         e.p = -v.dot(n);
@@ -232,7 +235,7 @@ struct FullModel {
         }
         // Dominik & Tielens (1995) rolling: k_R = 4 F_C (a/a0)^(3/2), limit at theta_c R
         e.k_R = 4.0 * p.pull_off * q2 * q;
-        e.eta_R = p.alpha_roll * std::sqrt(p.I * e.k_R * p.R);
+        e.eta_R = p.alpha_roll > 0.0 ? p.alpha_roll * std::sqrt(p.I * e.k_R * p.R) : 0.0;
         e.Mrc = e.k_R * p.theta_c * p.R;
         const Vector3d xr_t = y.template segment<3>(R) - y.template segment<3>(R).dot(n) * n;
         const Vector3d xr = m.roll == Spring::slip ? Vector3d(xr_t.normalized()) : xr_t;
@@ -244,15 +247,15 @@ struct FullModel {
             e.Mr = -e.u_r;
         }
         if (p.load) {
-            const Load l = p.load->at(y[T] * p.Tu, p.x0 + p.L * Xd, v * (p.L / p.Tu), Om / p.Tu);
-            e.ext.force = l.force / p.Fu;
-            e.ext.torque = l.torque / (p.Fu * p.L);
+            const Load l = p.load->at(y[T] * p.Tu, p.x0 + p.L * Xd, v * p.vu, Om * p.inv_Tu);
+            e.ext.force = l.force * p.inv_Fu;
+            e.ext.torque = l.torque * p.inv_FuL;
         } else {
             e.ext = Load{};
         }
         e.acc = fn * n + e.Fs + e.ext.force;
         const Vector3d torque = -p.rp * n.cross(e.Fs) + e.Mt * n + e.Mr + e.ext.torque;
-        e.alpha_dot = torque / p.I;
+        e.alpha_dot = torque * p.inv_I;
 
         // loading rates of slipping springs (d|trial|/ds - d limit/ds; < 0: the spring re-sticks)
         if (m.slide == Spring::slip || m.twist == Spring::slip || m.roll == Spring::slip) {
@@ -646,6 +649,8 @@ Frame make_frame(const ContactSetup& c, const TargetGeometry& target, const Part
     P.R = c.radius / u.length;
     P.rp = c.particle_radius / u.length;
     P.I = c.moment_of_inertia / (c.mass * u.length * u.length);
+    P.inv_I = 1.0 / P.I;
+    P.vu = P.L / P.Tu, P.inv_Tu = 1.0 / P.Tu, P.inv_Fu = 1.0 / P.Fu, P.inv_FuL = 1.0 / (P.Fu * P.L);
     P.kind = target.kind;
     P.dir = target.kind == TargetKind::flat ? target.direction : target.direction.normalized();
     P.base = (touch.position - target.point) / u.length;
