@@ -120,8 +120,10 @@ public:
             if (this->step_too_small()) return StepStatus::step_underflow;
             Vec y1;
             stages(y_, f_, h_, y1);
-            // Hairer's error estimate (5th order, corrected by the 3rd-order one) in the max norm
-            // of the scaled errors, as Dopri5's (stricter than DOP853's RMS norm).
+            // Hairer's error estimate (5th order, corrected by the 3rd-order one) in DOP853's RMS
+            // norm of the scaled errors. (Dopri5 uses the max norm. Here the RMS norm gives smaller
+            // errors for fewer steps: bench oblique, max norm at rtol 1e-9: 2.4e-11 in 71.6 steps,
+            // RMS at 1e-10: 1.1e-11 in 65.2; the max norm's rejections follow its worst component.)
             double e5 = 0.0, e3 = 0.0;
             for (int i = 0; i < N; ++i) {
                 const double sc = this->error_scale(i, y1);
@@ -129,9 +131,10 @@ public:
                                   dop853::er8 * k_[8][i] + dop853::er9 * k_[9][i] + dop853::er10 * k_[10][i] +
                                   dop853::er11 * k_[11][i] + dop853::er12 * k_[12][i];
                 const double d3 = bk_[i] - dop853::bhh1 * f_[i] - dop853::bhh2 * k_[9][i] - dop853::bhh3 * k_[12][i];
-                e5 = std::max(e5, std::abs(d5) / sc);
-                e3 = std::max(e3, std::abs(d3) / sc);
+                e5 += (d5 / sc) * (d5 / sc);
+                e3 += (d3 / sc) * (d3 / sc);
             }
+            e5 = std::sqrt(e5 / N), e3 = std::sqrt(e3 / N);
             const double deno = e5 * e5 + 0.01 * e3 * e3;
             double e = deno > 0.0 ? std::abs(h_) * e5 * e5 / std::sqrt(deno) : 0.0;
             if (!std::isfinite(e) || !y1.allFinite()) {
