@@ -170,11 +170,7 @@ struct FlightSystem final : sundials::OdeSystem {
         const double rho = 1.0 + y[0];
         return Eigen::Vector3d(-rho * std::cos(y[1]), rho * std::sin(y[1]), n == 6 ? y[4] : 0.0);
     }
-    Eigen::Vector3d velocity(const double* y) const {
-        const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
-        return Eigen::Vector3d(-y[2] * c + rho * y[3] * sn, y[2] * sn + rho * y[3] * c, n == 6 ? y[5] : 0.0);
-    }
-    // Position and velocity together (one sine and cosine).
+    // Position and velocity (one sine and cosine).
     struct Cartesian {
         Eigen::Vector3d X, V;
     };
@@ -319,8 +315,9 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         r.normal_speed = -y[2] * U;
     };
     auto deposit_contact_at = [&](const double* y, std::size_t i) {
-        r.normal = (s.position(y) - s.centre[i]).normalized();
-        r.normal_speed = -U * s.velocity(y).dot(r.normal);
+        const FlightSystem::Cartesian q = s.cartesian(y);
+        r.normal = (q.X - s.centre[i]).normalized();
+        r.normal_speed = -U * q.V.dot(r.normal);
         r.obstacle = impl_->watched[i];
     };
     long steps = 0;
@@ -339,7 +336,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     double safe_range = base_reach - s.R;
     Impl& m = *impl_;
     auto refresh = [&](const double* y, double next_path) {
-        const Eigen::Vector3d X = s.position(y), V = s.velocity(y);
+        const auto [X, V] = s.cartesian(y);
         const double reach = std::max(base_reach, s.R + next_path / 0.8);
         safe_range = reach - s.R;
         m.clear_watched();
@@ -361,7 +358,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     // body, e.g. in the crevice between two deposits): that contact comes at once. Its root
     // function starts at or below zero, so integrating on would let the particle into the body.
     {
-        const Eigen::Vector3d X = s.position(y0.data()), V = s.velocity(y0.data());
+        const auto [X, V] = s.cartesian(y0.data());
         std::size_t first = 0;
         double deepest = 0.0;
         bool inside = false;

@@ -620,6 +620,10 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     return out;
 }
 
+bool full_model_uses_dop853(const ContactSolverSpec& sol) {
+    return sol.method == ContactMethod::dop853 || sol.method == ContactMethod::automatic;
+}
+
 struct Frame {
     Params P;
     ProblemUnits u{};
@@ -711,10 +715,11 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
     const double vu = u.length / u.time;
     double d_stick_phase = d_stick;
     bool watch_turn = true;
+    const bool dop853 = full_model_uses_dop853(sol);
     for (int phase = 0;; ++phase) {
         if (phase > 200) fail("more than 100 switches between the full and the reduced model", y, P);
         const FullRun full =
-            (sol.method == ContactMethod::dop853 || sol.method == ContactMethod::automatic)
+            dop853
                 ? run_full<Law, numerics::Dop853>(P, initial_modes(c), y, sol, fr.q_rupture, d_stick_phase, watch_turn, blockers)
                 : run_full<Law, numerics::Dopri5>(P, initial_modes(c), y, sol, fr.q_rupture, d_stick_phase, watch_turn, blockers);
         r.stats.full_steps += full.stats.steps, r.stats.full_rejected += full.stats.rejected;
@@ -803,7 +808,7 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
 }  // namespace
 
 const char* full_model_integrator(const ContactSolverSpec& solver) {
-    return solver.method == ContactMethod::dop853 || solver.method == ContactMethod::automatic ? "dop853" : "dopri5";
+    return full_model_uses_dop853(solver) ? "dop853" : "dopri5";
 }
 
 ObliqueResult resolve_oblique_impact(const ContactSetup& c, const TargetGeometry& target, const ParticleState& touch,
