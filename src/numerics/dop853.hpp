@@ -272,7 +272,7 @@ private:
         const double th1 = 1.0 - th;
         Vec p = r_[7], dp = Vec::Zero();
         for (int k = 6; k >= 0; --k) {
-            const bool odd = (k % 2) == 1;  // r1, r3, r5 are multiplied by th1 ... see the nesting above
+            const bool odd = (k % 2) == 1;  // the factor after r1, r3, r5 is th1 (the nesting above)
             const double m = odd ? th1 : th, dm = odd ? -1.0 : 1.0;
             dp = dm * p + m * dp;
             p = r_[k] + m * p;
@@ -300,18 +300,14 @@ private:
         }
         return b.hi;
     }
-    // The state after a full step of length h from the start of the last step (its stages and
-    // the dense output are kept).
+    // The state after a full step of length h from the start of the last step. Its stages
+    // overwrite the step's, which only the dense output needed (prepared first).
     void full_step(double h, Located& out) {
+        prepare_dense();
         out.s = s_prev_ + h;
-        Vec k_keep[13];
-        std::copy(std::begin(k_), std::end(k_), std::begin(k_keep));
-        const Vec bk_keep = bk_;
         stages(y_prev_, f_prev_, h, out.y);
         eval(out.y, out.f);
         ++stats_.event_iterations;
-        std::copy(std::begin(k_keep), std::end(k_keep), std::begin(k_));
-        bk_ = bk_keep;
     }
 
     Vec k_[13];   // stages 2..12 of the last attempt (index = stage)
