@@ -167,6 +167,7 @@ public:
         if (has_log_) F += c_.log * rho * l1p, dF += c_.log * l1p;
         const double d2F = 2.0 * c_.m / (rho * rho * rho) + 6.0 * c_.cube * rho + (has_log_ ? c_.log / rho : 0.0);
         PolarFlowSample p;
+        p.cos_phi = c, p.sin_phi = sn;
         p.ur = -U * F / rho * c;
         p.uphi = U * dF * sn;
         p.dur_ds = -U * c * (dF / rho - F / (rho * rho));
@@ -859,6 +860,7 @@ PolarFlowSample FlowField::sample_polar(double gap, double phi) const {
     // d/ds moves along e_r by a_f; d/dphi along e_phi by rho a_f; e_r' = e_phi, e_phi' = -e_r
     const Eigen::Vector2d du_ds = f.gradient * er * a, du_dphi = f.gradient * ep * (rho * a);
     PolarFlowSample p;
+    p.cos_phi = c, p.sin_phi = sn;
     p.ur = f.velocity.dot(er);
     p.uphi = f.velocity.dot(ep);
     p.dur_ds = du_ds.dot(er);

@@ -23,6 +23,7 @@ struct FlowSample {
 struct PolarFlowSample {
     double ur = 0.0, uphi = 0.0;
     double dur_ds = 0.0, dur_dphi = 0.0, duphi_ds = 0.0, duphi_dphi = 0.0;
+    double cos_phi = 1.0, sin_phi = 0.0;  // of the sample's angle (the flight's right-hand side needs them too)
 };
 
 // Where particles enter: a line upstream of the fiber across which the flux is seeded.

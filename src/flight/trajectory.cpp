@@ -100,8 +100,8 @@ struct FlightSystem final : sundials::OdeSystem {
         return Eigen::Vector3d(u.ur / U - y[2], u.uphi / U - (1.0 + y[0]) * y[3], n == 6 ? -y[5] : 0.0);
     }
     void rhs(double, const double* y, double* f) override {
-        const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
         const PolarFlowSample u = flow->sample_polar(y[0], y[1]);
+        const double rho = 1.0 + y[0], c = u.cos_phi, sn = u.sin_phi;
         const Eigen::Vector3d w = slip(y, u);
         const double k = drag_factor(w) / p.stokes_radius;
         const double Gr = -p.gravity_hat.x() * c + p.gravity_hat.y() * sn;  // G . e_r
@@ -118,8 +118,8 @@ struct FlightSystem final : sundials::OdeSystem {
     // Analytic Jacobian (chain rule through the flow's polar derivatives; CVODE BDF uses it).
     bool has_jacobian() const override { return true; }
     void jacobian(double, const double* y, const double*, double* J) override {
-        const double rho = 1.0 + y[0], c = std::cos(y[1]), sn = std::sin(y[1]);
         const PolarFlowSample u = flow->sample_polar(y[0], y[1]);
+        const double rho = 1.0 + y[0], c = u.cos_phi, sn = u.sin_phi;
         const Eigen::Vector3d w = slip(y, u);
         Eigen::Vector3d dfdw;
         const double fd = drag_factor(w, &dfdw);
