@@ -133,7 +133,8 @@ struct Model {
         const bool nonlinear = m.roll == Res::slipping || m.twist == Res::slipping;
         // first guess for the lagged limits: the last evaluation's F_N (the stages of a step lie
         // close together), else the external load's
-        double FN = nonlinear && std::isfinite(fn_guess) ? fn_guess : -e.ext.force.dot(n);
+        const bool warm = nonlinear && std::isfinite(fn_guess);
+        double FN = warm ? fn_guess : -e.ext.force.dot(n);
         Vec6 z = Vec6::Zero();
         for (int iter = 0; iter < 6; ++iter) {
             // Newton on the F_N-dependence of the slipping limits: linearised about the guess
@@ -193,7 +194,10 @@ struct Model {
             e.acc = f0, e.alpha = t0;
             for (int j = 0; j < 6; ++j) e.acc += z[j] * fc[j], e.alpha += z[j] * tc[j];
             e.alpha /= s.I;
-            if (!nonlinear || change <= 1e-13 * (std::abs(FN) + s.FC + 1e-300)) break;
+            // Newton converges quadratically: a correction below 1e-7 of the scale leaves an error
+            // of order 1e-14 of it, so from a warm start one such iteration is enough
+            const double scale = std::abs(FN) + s.FC + 1e-300;
+            if (!nonlinear || change <= 1e-13 * scale || (warm && iter == 0 && change <= 1e-7 * scale)) break;
         }
         e.FN = FN;
         if (nonlinear) fn_guess = FN;
