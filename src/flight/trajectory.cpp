@@ -1,6 +1,7 @@
 #include "flight/trajectory.hpp"
 
 #include "core/errors.hpp"
+#include "numerics/illinois.hpp"
 
 #include <fmt/format.h>
 
@@ -389,27 +390,19 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     // approach (its distance is stationary there). Returns the first time found on fb's side of
     // the change; the state there is left in y_work.
     auto sign_change = [&](double ta, double tb, double fa, double fb, auto f, bool contact) {
-        double lo = ta, hi = tb, flo = fa, fhi = fb;
-        int side = 0;
+        numerics::IllinoisBracket b{ta, tb, fa, fb};
         const double tol = contact ? 100.0 * std::numeric_limits<double>::epsilon() * (std::abs(tb) + (tb - ta))
                                    : 1e-7 * (tb - ta);
-        while (hi - lo > tol) {
-            double tm = (lo * fhi - hi * flo) / (fhi - flo);
-            if (!(tm > lo && tm < hi)) tm = 0.5 * (lo + hi);
+        while (b.hi - b.lo > tol) {
+            const double tm = b.next();
             cv.dky(tm, 0, std::span<double>(m.y_work.data(), s.n));
             const double fm = f(m.y_work.data());
-            if ((fm < 0.0) == (fa < 0.0) && fm != 0.0) {
-                lo = tm, flo = fm;
-                if (side == -1) fhi *= 0.5;
-                side = -1;
-            } else {
-                hi = tm, fhi = fm;
-                if (side == +1) flo *= 0.5;
-                side = +1;
-            }
+            // (an exact zero counts on fb's side)
+            if ((fm < 0.0) == (fa < 0.0) && fm != 0.0) b.to_lo(tm, fm);
+            else b.to_hi(tm, fm);
         }
-        cv.dky(hi, 0, std::span<double>(m.y_work.data(), s.n));
-        return hi;
+        cv.dky(b.hi, 0, std::span<double>(m.y_work.data(), s.n));
+        return b.hi;
     };
     for (;;) {
         if (steps >= impl_->sol.max_steps)

@@ -194,19 +194,20 @@ NormalEpisode run(const NormalProblem& pr, const ContactSolverSpec& sol) {
     return out;
 }
 
+template <template <int, class> class Integrator>
+NormalEpisode run_with(const NormalProblem& pr, const ContactSolverSpec& sol) {
+    const bool damped = pr.alpha > 0.0;
+    if (pr.law == NormalModel::jkr)
+        return damped ? run<JkrLaw, true, Integrator>(pr, sol) : run<JkrLaw, false, Integrator>(pr, sol);
+    return damped ? run<HertzLaw, true, Integrator>(pr, sol) : run<HertzLaw, false, Integrator>(pr, sol);
+}
+
 }  // namespace
 
 NormalEpisode integrate_normal_episode(const NormalProblem& pr, const ContactSolverSpec& sol) {
     if (sol.method == ContactMethod::cvode_bdf) return integrate_normal_episode_cvode(pr, sol);
-    const bool damped = pr.alpha > 0.0;
-    if (sol.method == ContactMethod::dop853) {
-        using numerics::Dop853;
-        if (pr.law == NormalModel::jkr) return damped ? run<JkrLaw, true, Dop853>(pr, sol) : run<JkrLaw, false, Dop853>(pr, sol);
-        return damped ? run<HertzLaw, true, Dop853>(pr, sol) : run<HertzLaw, false, Dop853>(pr, sol);
-    }
-    using numerics::Dopri5;
-    if (pr.law == NormalModel::jkr) return damped ? run<JkrLaw, true, Dopri5>(pr, sol) : run<JkrLaw, false, Dopri5>(pr, sol);
-    return damped ? run<HertzLaw, true, Dopri5>(pr, sol) : run<HertzLaw, false, Dopri5>(pr, sol);
+    if (sol.method == ContactMethod::dop853) return run_with<numerics::Dop853>(pr, sol);
+    return run_with<numerics::Dopri5>(pr, sol);
 }
 
 }  // namespace fiberstick::impact

@@ -2,6 +2,8 @@
 // What the embedded explicit Runge-Kutta pairs (dopri5.hpp, dop853.hpp) share: settings,
 // statistics, the state of the last accepted step, the starting-step heuristic, the error scale
 // and the accessors their callers use.
+#include "numerics/illinois.hpp"
+
 #include <Eigen/Core>
 
 #include <algorithm>
@@ -26,29 +28,6 @@ struct Dopri5Stats {
 };
 
 enum class StepStatus { ok, too_many_steps, step_underflow, not_finite };
-
-// A bracket [lo, hi] of a sign change of g, narrowed by the Illinois method (regula falsi with
-// the stale end's value halved).
-struct IllinoisBracket {
-    double lo, hi, glo, ghi;
-    int side = 0;
-    // the next trial point (the false-position point, or the midpoint if that falls outside)
-    double next() const {
-        const double t = (glo * hi - ghi * lo) / (glo - ghi);
-        return t > lo && t < hi ? t : 0.5 * (lo + hi);
-    }
-    void update(double t, double g) {
-        if ((g > 0) == (glo > 0)) {
-            lo = t, glo = g;
-            if (side == -1) ghi *= 0.5;
-            side = -1;
-        } else {
-            hi = t, ghi = g;
-            if (side == 1) glo *= 0.5;
-            side = 1;
-        }
-    }
-};
 
 template <int N, class Rhs>
 class RkCore {
