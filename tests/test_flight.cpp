@@ -331,6 +331,59 @@ TEST(Flight, StartingInContactAndMovingInIsAContactAtOnce) {
     EXPECT_NEAR(on.normal_speed, 0.2 * kU, 1e-12);
 }
 
+// Behind every body and moving downstream, a flight ends early (left_downstream) where the flow
+// proves u_x >= 0: the same fate as flying on to the cell's edge, where x only grows from there.
+TEST(Flight, LeavesEarlyOnlyBehindEveryBody) {
+    const auto kuw = make_flow_field(flow_of(FlowModel::kuwabara), kFiber);
+    const double a = 0.5 * kFiber, R = 0.1;
+    TrajectoryIntegrator fl(*kuw, particle(1.0, R), tight(1e-9));
+    const FlightState start = inlet_state(*kuw, 2.0 * kU * a);  // misses the fiber
+    const FlightResult early = fl.fly(start);
+    ASSERT_EQ(early.end, FlightEnd::outlet);
+    EXPECT_TRUE(early.left_downstream);
+    EXPECT_GT(early.state.position.x(), (1.0 + R) * a);
+    EXPECT_GT(early.state.velocity.x(), 0.0);
+    EXPECT_LT(early.state.position.head<2>().norm(), kuw->cell_radius() * (1.0 - 1e-3));  // before the edge
+    // flown on to the edge (a recorded path never ends early): x grows from the early exit on
+    std::vector<FlightState> path;
+    const FlightResult full = fl.fly(start, &path);
+    ASSERT_EQ(full.end, FlightEnd::outlet);
+    EXPECT_FALSE(full.left_downstream);
+    EXPECT_NEAR(full.state.position.head<2>().norm(), kuw->cell_radius(), 1e-6 * a);
+    std::size_t k = 0;
+    while (k < path.size() && path[k].time < early.state.time) ++k;
+    ASSERT_LT(k + 10, path.size());
+    for (; k + 1 < path.size(); ++k) EXPECT_GE(path[k + 1].position.x(), path[k].position.x());
+
+    // a deposit behind the fiber, on a straight line past it (uniform flow): hit, not left early
+    const auto uni = make_flow_field(flow_of(FlowModel::uniform), kFiber);
+    TrajectoryIntegrator line(*uni, particle(1.0, R), tight(1e-9));
+    FlightState s = inlet_state(*uni, 3.0 * kU * a);
+    ObstacleList rear;
+    rear.spheres.push_back({Eigen::Vector3d(6.0 * a, 3.0 * a, 0.0), 0.15 * a, 9});
+    line.set_obstacles(&rear);
+    const FlightResult hit = line.fly(s);
+    ASSERT_EQ(hit.end, FlightEnd::deposit_contact);
+    EXPECT_EQ(hit.obstacle.id, 9);
+    rear.spheres[0].center.y() = 4.0 * a;  // off the line: it leaves once past that sphere
+    const FlightResult past = line.fly(s);
+    EXPECT_TRUE(past.left_downstream);
+    EXPECT_GT(past.state.position.x(), 6.15 * a + R * a);
+    // an index that cannot tell its extent: flown to the edge
+    struct Unknown final : ObstacleIndex {
+        void near(const Eigen::Vector3d&, double, std::vector<SphereObstacle>&) const override {}
+    } unknown;
+    line.set_obstacles(&unknown);
+    EXPECT_FALSE(line.fly(s).left_downstream);
+    // gravity with an upstream part can turn a particle round: flown to the edge
+    line.set_obstacles(nullptr);
+    TrajectoryIntegrator upstream_g(*uni, particle(1.0, R, Eigen::Vector3d(-1e-3, 0.0, 0.0)), tight(1e-9));
+    const FlightResult g = upstream_g.fly(s);
+    EXPECT_EQ(g.end, FlightEnd::outlet);
+    EXPECT_FALSE(g.left_downstream);
+    EXPECT_TRUE(line.fly(s).left_downstream);
+}
+
 TEST(Flight, ContactsAreHandedToTheImpactEngine) {
     Scene sc;
     sc.source = "test";

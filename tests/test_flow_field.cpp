@@ -11,6 +11,7 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <string>
@@ -274,6 +275,24 @@ TEST(FlowField, CellBoundaryConditions) {
     std::cout << "cell boundary: max |psi - U0 y| / (U0 b) = " << worst_psi << "\n";
 }
 
+// The flight's early exit downstream rests on u_x >= 0 (drag relaxes V_x towards it). Every
+// analytic field proves it from r = 1.01 a_f outwards; checked here against the sampled field on
+// the whole domain, and refused where it cannot hold (at the wall, u_x = 0 for viscous fields
+// and the proof's margin vanishes) or is not known (a grid).
+TEST(FlowField, StreamwiseVelocityIsNonNegativeWhereProven) {
+    for (const Case& c : analytic_cases()) {
+        const auto f = make_flow_field(c.flow, kDf);
+        ASSERT_TRUE(f->streamwise_velocity_nonnegative(1.01)) << c.label;
+        EXPECT_TRUE(f->streamwise_velocity_nonnegative(1.5)) << c.label;
+        EXPECT_FALSE(f->streamwise_velocity_nonnegative(1.0)) << c.label;
+        const double rho_max = f->is_cell() ? f->cell_radius() / kA : std::hypot(f->x_extent(), f->y_extent()) / kA;
+        double lowest = std::numeric_limits<double>::infinity();
+        for (const Vector2d& x : annulus_points(1.01, rho_max, 4000))
+            if (f->in_domain(x)) lowest = std::min(lowest, f->sample(x).velocity.x());
+        EXPECT_GE(lowest, 0.0) << c.label;
+    }
+}
+
 TEST(FlowField, MirrorAndForeAftSymmetry) {
     for (const Case& c : analytic_cases()) {
         const auto f = make_flow_field(c.flow, kDf);
@@ -530,6 +549,7 @@ TEST_F(GridFlow, InterpolantGradientStreamFunctionAndInlet) {
     auto u = [&](const Vector2d& p) { return Vector2d(kuw->sample(p).velocity); };
     const auto nodes = uniform_nodes(-4 * kA, 4 * kA, 129);
     const auto f = grid_field(write_grid("kuw.csv", nodes, nodes, u, true));
+    EXPECT_FALSE(f->streamwise_velocity_nonnegative(1.5));  // not known for data: no early exits
     // the gradient is the derivative of the interpolant (also across cell faces: C1)
     const double h = 1e-6 * kA;
     for (const Vector2d& x : annulus_points(1.0, 3.9, 500)) {

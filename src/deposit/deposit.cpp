@@ -94,6 +94,7 @@ std::int64_t Deposit::add(const Eigen::Vector3d& position, double radius, std::i
                                      [](double z, const flight::SphereObstacle& o) { return z < o.center.z(); });
     column.insert(at, {p.position, radius, n});
     largest_radius_ = std::max(largest_radius_, radius);
+    downstream_extent_ = std::max(downstream_extent_, position.x() + radius);
     particles_.push_back(std::move(p));
     return n;
 }

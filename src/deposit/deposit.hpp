@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <limits>
 #include <unordered_map>
 #include <vector>
 
@@ -49,6 +50,7 @@ public:
     std::int64_t add(const Eigen::Vector3d& position, double radius, std::int64_t parent);
 
     void near(const Eigen::Vector3d& point, double reach, std::vector<flight::SphereObstacle>& out) const override;
+    double downstream_extent() const override { return downstream_extent_; }
 
     const std::vector<DepositedParticle>& particles() const { return particles_; }
     std::size_t size() const { return particles_.size(); }
@@ -73,6 +75,7 @@ private:
 
     double fiber_radius_, length_, cell_;
     double largest_radius_ = 0.0;
+    double downstream_extent_ = -std::numeric_limits<double>::infinity();  // largest x of a surface, m
     std::vector<DepositedParticle> particles_;
     std::unordered_map<ColumnKey, Column, ColumnHash> columns_;
 };

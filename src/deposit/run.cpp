@@ -64,10 +64,18 @@ public:
         dep_->near(point, reach, out);
         seconds_ += std::chrono::duration<double>(Clock::now() - t0).count();
     }
+    // (at least the fiber's own extent: the flight's early exit needs no more, and a deposit
+    // added within it cannot make a history stale)
+    double downstream_extent() const override {
+        const double x = std::max(dep_->downstream_extent(), dep_->fiber_radius());
+        queries.push_back({Vector3d(x, 0.0, 0.0), 0.0, true});
+        return x;
+    }
     double seconds() const { return seconds_; }
     struct Query {
         Vector3d point;
         double reach;
+        bool downstream = false;  // a downstream_extent() query: point.x() is what it returned
     };
     mutable std::vector<Query> queries;
 
@@ -262,9 +270,14 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
 }
 
 // Whether a deposit added at `c` (radius rc) would have been returned by one of the queries
-// (the index returns spheres whose surface is within the reach; periodic in z).
+// (the index returns spheres whose surface is within the reach; periodic in z), or reaches
+// further downstream than a downstream_extent() query returned.
 bool seen_by(const std::vector<RecordingIndex::Query>& queries, const Vector3d& c, double rc, double length) {
     for (const auto& q : queries) {
+        if (q.downstream) {
+            if (c.x() + rc > q.point.x()) return true;
+            continue;
+        }
         double dz = std::fmod(q.point.z() - c.z(), length);
         if (dz > 0.5 * length) dz -= length;
         if (dz < -0.5 * length) dz += length;

@@ -201,6 +201,32 @@ public:
 
     double interception_efficiency(double R) const override { return F(1.0 + R); }
 
+    // u_x = U0 [(F/rho) cos^2 + F' sin^2] >= 0 wherever F >= 0 and F' >= 0. Proven on
+    // [rho_min, rho_max] by geometrically spaced samples: on each interval of width delta with
+    // |F''| <= M, F' >= M delta / 2 at both ends bounds F' >= 0 in between; F(rho_min) >= 0 and
+    // F' >= 0 give F >= 0.
+    bool streamwise_velocity_nonnegative(double rho_min) const override {
+        if (!(rho_min > 1.0)) return false;
+        const double rho_max = d_.cell ? d_.cell_radius * inv_a_ : std::hypot(d_.x_extent, d_.y_extent) * inv_a_;
+        if (rho_max <= rho_min) return true;
+        if (F(rho_min) < 0.0) return false;
+        auto dF = [&](double rho) {
+            double d = -c_.m / (rho * rho) + c_.one + 3.0 * c_.cube * rho * rho;
+            if (has_log_) d += c_.log * (std::log(rho) + 1.0);
+            return d;
+        };
+        constexpr int kSamples = 1 << 14;
+        const double ratio = std::pow(rho_max / rho_min, 1.0 / kSamples);
+        double lo = rho_min, d_lo = dF(lo);
+        for (int i = 1; i <= kSamples; ++i) {
+            const double hi = i == kSamples ? rho_max : lo * ratio, d_hi = dF(hi);
+            const double M = 2.0 * std::abs(c_.m) / (lo * lo * lo) + 6.0 * std::abs(c_.cube) * hi + std::abs(c_.log) / lo;
+            if (std::min(d_lo, d_hi) < 0.5 * M * (hi - lo)) return false;
+            lo = hi, d_lo = d_hi;
+        }
+        return true;
+    }
+
 private:
     double G(double s) const {
         s = std::max(s, kMinS);

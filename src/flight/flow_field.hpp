@@ -60,6 +60,11 @@ public:
     virtual Eigen::Vector2d inlet_point(double psi) const = 0;
     // Pure interception efficiency F(1 + R) of the field (flow.md section 4), R = d_p / d_f.
     virtual double interception_efficiency(double R) const = 0;
+    // True when u_x >= 0 is proven everywhere in the domain at r >= rho_min a_f (rho_min > 1): a
+    // particle there moving downstream (V_x > 0) then never turns back against the flow, as drag
+    // relaxes V_x towards u_x >= 0 (the flight's early exit behind every body). False when it is
+    // not known (the grid field: a CFD wake may recirculate).
+    virtual bool streamwise_velocity_nonnegative(double /*rho_min*/) const { return false; }
     // An estimate of the largest velocity error |u_field - u_true| of the field's interpolation,
     // m/s (u_true: the flow the field's data were sampled from); 0 for the analytic fields, which
     // are evaluated exactly. Only the grid field interpolates. Its estimate is computed once, at

@@ -4,7 +4,9 @@
 // the nearest ones into root functions (contact and closest approach), like the fiber's.
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 namespace fiberstick::flight {
@@ -20,6 +22,9 @@ public:
     virtual ~ObstacleIndex() = default;
     // Appends every obstacle whose surface is within `reach` (m) of `point`.
     virtual void near(const Eigen::Vector3d& point, double reach, std::vector<SphereObstacle>& out) const = 0;
+    // The largest x (downstream) of any obstacle's surface, m; -infinity when there is none.
+    // +infinity (the default) when not known: the flight then never ends early downstream.
+    virtual double downstream_extent() const { return std::numeric_limits<double>::infinity(); }
 };
 
 // A plain list, searched linearly: for tests and small deposits.
@@ -29,6 +34,11 @@ public:
     void near(const Eigen::Vector3d& point, double reach, std::vector<SphereObstacle>& out) const override {
         for (const SphereObstacle& s : spheres)
             if ((s.center - point).norm() <= reach + s.radius) out.push_back(s);
+    }
+    double downstream_extent() const override {
+        double x = -std::numeric_limits<double>::infinity();
+        for (const SphereObstacle& s : spheres) x = std::max(x, s.center.x() + s.radius);
+        return x;
     }
 };
 

@@ -218,6 +218,9 @@ struct TrajectoryIntegrator::Impl {
     std::vector<SphereObstacle> watched;  // parallel to sys.centre
     std::vector<double> approach;         // (X - c_i) . V of each watched sphere at the last step's end
     std::array<double, 6> y_work{};       // interpolated states (closest approaches)
+    // x / a_f beyond which a particle moving downstream stays so (u_x >= 0 proven, no upstream
+    // gravity); infinity: never
+    double downstream_from = std::numeric_limits<double>::infinity();
     void clear_watched() {
         watched.clear(), approach.clear();
         sys.centre.clear(), sys.reach2.clear();
@@ -278,6 +281,9 @@ TrajectoryIntegrator::TrajectoryIntegrator(const FlowField& flow, const Particle
     impl_->cv->set_no_inactive_root_warn();
     impl_->cv->set_fixed_step_bounds(0.0, solver.step_change_threshold);
     max_time = 1e4 * s.a / s.U;
+    const double rho_min = 1.0 + std::max(s.R, 0.01);
+    if (particle.gravity_hat.x() >= 0.0 && flow.streamwise_velocity_nonnegative(rho_min))
+        impl_->downstream_from = rho_min;
 }
 
 TrajectoryIntegrator::~TrajectoryIntegrator() = default;
@@ -323,6 +329,8 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     };
     long steps = 0;
     int root_restarts = 0;
+    // x / a_f (normalised) beyond which no body can be touched: asked of the index once, when needed
+    double behind_all = std::numeric_limits<double>::quiet_NaN();
     // Obstacles: the index is asked for every sphere within `reach` of a query point Q. A sphere
     // it does not return has its surface farther than reach from Q, so the particle cannot touch
     // it while it stays within `safe_range` = reach - R of Q. All returned spheres are watched by
@@ -511,6 +519,16 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
                 return out;
             }
             if (s.cell ? res.roots[1] > 0 : (res.roots[1] > 0 || res.roots[2] > 0)) return finish(FlightEnd::outlet);
+        }
+        // Behind every body and moving downstream: drag relaxes V_x towards u_x >= 0 (and gravity
+        // does not pull upstream), so V_x stays positive and x only grows; nothing is left to hit.
+        if (!path && Vb.x() > 0.0 && Xb.x() > m.downstream_from) {
+            if (std::isnan(behind_all))
+                behind_all = std::max(1.0, m.index ? m.index->downstream_extent() / a : 1.0) + s.R;
+            if (Xb.x() > behind_all) {
+                r.left_downstream = true;
+                return finish(FlightEnd::outlet);
+            }
         }
         if (s.obstacles) {
             // the next step: a new query if it could leave 0.8 of the safe range

@@ -52,6 +52,9 @@ struct FlightResult {
     double normal_speed = 0.0;             // approach speed along -normal at contact, m/s
     SphereObstacle obstacle;               // deposit_contact: the deposited particle that was hit
     bool grazing = false;                  // contact found through a closest approach below zero gap
+    // outlet: ended early, behind every body and moving downstream, whence it cannot come back
+    // (the flow's u_x >= 0 there); `state` is where it was then, not on the domain's edge
+    bool left_downstream = false;
     sundials::Method method = sundials::Method::adams;
     long steps = 0, rhs_evals = 0, root_evals = 0;
 };
@@ -68,7 +71,9 @@ public:
     TrajectoryIntegrator& operator=(const TrajectoryIntegrator&) = delete;
 
     // Flies from `start` to contact with the fiber or out of the domain. Every internal step's
-    // state is appended to `path` when given. time_limit: the flight lasted longer than
+    // state is appended to `path` when given. Without a path, a flight behind every body and
+    // moving downstream ends there as an outlet (left_downstream) where the flow field proves
+    // u_x >= 0 (FlowField::streamwise_velocity_nonnegative) and gravity has no upstream part. time_limit: the flight lasted longer than
     // max_time (e.g. a point particle stalled at the stagnation point).
     FlightResult fly(const FlightState& start, std::vector<FlightState>* path = nullptr);
     sundials::Method method() const;
