@@ -206,6 +206,7 @@ json counts_json(const deposit::RunCounts& c) {
             {"lost", c.lost},
             {"impacts", c.impacts},
             {"dislodging_hits", c.dislodging_hits},
+            {"double_contacts", c.double_contacts},
             {"moving_at_time_limit", c.moving_at_time_limit},
             {"corrected_contacts", c.corrected_contacts},
             {"max_contact_correction", c.max_contact_correction}};
@@ -243,6 +244,8 @@ std::vector<std::string> approximations(const Scene& scene) {
         "energy) are counted, not applied",
         "flow drag without wall corrections near the fiber or the deposits",
         "post-stick motion is resolved against the one surface the particle landed on",
+        "an impact that meets a second body (a neighbouring deposit or the fiber) before its stick is certain is "
+        "stopped against both (a double collision the single-contact episode cannot describe; counted as double_contacts)",
         "spin relaxes by rotational Stokes drag between contacts",
     };
     if (const double r = scene.solver.contact.flow_expansion_radius; r > 0.0)
@@ -257,19 +260,19 @@ std::string impacts_csv(const std::vector<deposit::ImpactEvent>& events) {
     std::string out =
         "particle,contact,target,target_id,position_angle,x,y,z,normal_speed,tangential_speed,outcome,restitution,"
         "tangential_restitution,initial_kinetic,external_work,dashpot,rupture,stored_in_contact,sliding,rolling,twisting,"
-        "quasi_static,final_kinetic,residual,dislodging\n";
+        "quasi_static,final_kinetic,residual,dislodging,double_contact\n";
     out.reserve(out.size() + events.size() * 400);
     auto it = std::back_inserter(out);
     constexpr double deg = 180.0 / 3.14159265358979323846;
     for (const auto& e : events) {
         const auto& en = e.energy;
-        fmt::format_to(it, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", e.particle, e.contact,
+        fmt::format_to(it, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", e.particle, e.contact,
                        e.on_deposit ? "deposit" : "fiber", e.target_id, g17(e.position_angle * deg), g17(e.position.x()),
                        g17(e.position.y()), g17(e.position.z()), g17(e.normal_speed), g17(e.tangential_speed),
                        impact::to_string(e.outcome), g17(e.restitution), g17(e.tangential_restitution),
                        g17(en.initial_kinetic), g17(en.external_work), g17(en.dashpot), g17(en.rupture),
                        g17(en.stored_in_contact), g17(en.sliding), g17(en.rolling), g17(en.twisting), g17(en.quasi_static),
-                       g17(en.final_kinetic), g17(en.residual), e.dislodging ? 1 : 0);
+                       g17(en.final_kinetic), g17(en.residual), e.dislodging ? 1 : 0, e.double_contact ? 1 : 0);
     }
     return out;
 }
@@ -502,9 +505,10 @@ int run(const RunOptions& o) {
     fmt::format_to(out,
                    "particles: {} injected, {} collided, {} captured ({} on the fiber, {} on deposits), {} rebounded, "
                    "{} detached, {} exited untouched, {} lost\n"
-                   "           {} impacts, {} dislodging hits (counted, not applied), {} still moving at the post-stick time limit\n",
+                   "           {} impacts, {} dislodging hits (counted, not applied), {} still moving at the post-stick time limit, "
+                   "{} double contacts (stopped against both bodies)\n",
                    c.injected, c.collided, c.captured, c.captured_on_fiber, c.captured_on_deposit, c.rebounded, c.detached,
-                   c.exited, c.lost, c.impacts, c.dislodging_hits, c.moving_at_time_limit);
+                   c.exited, c.lost, c.impacts, c.dislodging_hits, c.moving_at_time_limit, c.double_contacts);
     fmt::format_to(out,
                    "collision efficiency   phi = {}\nsticking probability   h   = {}\n"
                    "  at the first contact h_1 = {}\nsingle-fiber efficiency eta = phi h = {}\n",

@@ -658,3 +658,32 @@ TEST(ObliqueImpact, HertzObliqueRebound) {
                     r.exit.velocity.z() / -in.velocity.z(), static_cast<long long>(r.stats.slip_events));
     }
 }
+
+// A second body met during the impact itself, before the stick is certain (a crevice): the episode
+// stops the particle against both instead of running on into it (deposition runs overlapped such
+// neighbours by up to 0.02 r_p before); one out of reach changes nothing.
+TEST(ObliqueImpact, SecondBodyMetDuringTheImpactStopsIt) {
+    const Case k = make_case(kDamped + sliding(0.3) + rolling(0.01));
+    const double rp = k.c.particle_radius, rb = 2.5e-6;
+    const ParticleState touch = touch_of(k, 2.0, 60.0);
+    const ObliqueResult free = resolve_oblique_impact(k.c, k.target, touch, nullptr, k.sol);
+    ASSERT_EQ(free.outcome, ObliqueOutcome::rebound) << describe(free);
+    ASSERT_GT(free.exit.position.x() - touch.position.x(), 10e-9);  // the centre slides on by > 10 nm
+    auto blocker_at = [&](double gap) {
+        TargetGeometry b;
+        b.kind = TargetKind::sphere, b.radius = rb;
+        b.point = touch.position + Vector3d(rp + rb + gap, 0.0, 0.0);
+        return b;
+    };
+    const std::vector<TargetGeometry> near = {blocker_at(5e-9)}, far = {blocker_at(1e-6)};
+    const ObliqueResult stopped = resolve_oblique_impact(k.c, k.target, touch, nullptr, k.sol, near);
+    EXPECT_TRUE(stopped.blocked_in_impact) << describe(stopped);
+    EXPECT_TRUE(stopped.blocked);
+    EXPECT_NE(stopped.outcome, ObliqueOutcome::rebound) << describe(stopped);
+    EXPECT_GE((stopped.exit.position - near[0].point).norm(), (rp + rb) * (1.0 - 1e-9));  // no overlap
+    EXPECT_LT(relative_residual(stopped), 1e-6) << describe(stopped);
+    const ObliqueResult unaffected = resolve_oblique_impact(k.c, k.target, touch, nullptr, k.sol, far);
+    EXPECT_FALSE(unaffected.blocked_in_impact);
+    EXPECT_EQ(unaffected.outcome, free.outcome);
+    EXPECT_EQ(unaffected.exit.velocity, free.exit.velocity);
+}

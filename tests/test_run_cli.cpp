@@ -127,7 +127,7 @@ TEST(RunCli, WritesAllOutputsWithConsistentCounts) {
     EXPECT_EQ(imp[0],
               "particle,contact,target,target_id,position_angle,x,y,z,normal_speed,tangential_speed,outcome,restitution,"
               "tangential_restitution,initial_kinetic,external_work,dashpot,rupture,stored_in_contact,sliding,rolling,"
-              "twisting,quasi_static,final_kinetic,residual,dislodging");
+              "twisting,quasi_static,final_kinetic,residual,dislodging,double_contact");
     // the readable summary names the numbers and the files
     for (const char* k : {"phi", "eta", "Ad =", "pattern", "particles/s", "summary.json", "impacts.csv"})
         EXPECT_NE(r.out.find(k), std::string::npos) << k << "\n" << r.out;

@@ -229,6 +229,7 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         out.full_steps += r.stats.full_steps, out.reduced_steps += r.stats.reduced_steps;
         ev.outcome = r.outcome;
         ev.energy = r.energy;
+        ev.double_contact = r.blocked_in_impact;
         const impact::ReboundMeasures rm = impact::rebound_measures(r, touch, target);
         ev.restitution = rm.normal_restitution;
         if (rm.tangential_restitution) ev.tangential_restitution = *rm.tangential_restitution;
@@ -424,7 +425,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             ++c.injected;
             if (o.end.contacts > 0) ++c.collided;
             c.impacts += std::int64_t(o.impacts.size());
-            for (auto& ev : o.impacts) c.dislodging_hits += ev.dislodging;
+            for (auto& ev : o.impacts) c.dislodging_hits += ev.dislodging, c.double_contacts += ev.double_contact;
             c.corrected_contacts += o.corrected_contacts;
             c.max_contact_correction = std::max(c.max_contact_correction, o.max_correction);
             switch (o.end.fate) {

@@ -52,6 +52,7 @@ struct ImpactEvent {
     double tangential_restitution = 0.0;      // NaN when undefined
     impact::ObliqueEnergy energy;
     bool dislodging = false;
+    bool double_contact = false;              // stopped against a second body met during the impact
     bool capture_on_touch = false;            // deposit.capture = "touch": not resolved
 };
 
@@ -68,6 +69,9 @@ struct RunCounts {
     std::int64_t captured_first_contact = 0;
     std::int64_t rebounded = 0, detached = 0, exited = 0, lost = 0;
     std::int64_t impacts = 0, dislodging_hits = 0, moving_at_time_limit = 0;
+    // impacts that met a second body (a neighbouring deposit or the fiber) before their stick was
+    // certain: stopped against both (ObliqueResult::blocked_in_impact)
+    std::int64_t double_contacts = 0;
     // contacts the flight found past the touching distance, moved back onto it (count, largest move, m)
     std::int64_t corrected_contacts = 0;
     double max_contact_correction = 0.0;

@@ -378,6 +378,7 @@ struct FullRun {
     enum class End { rupture, quasi_static } end = End::rupture;
     Vec y;
     bool stick_certain = false;
+    bool blocked_in_impact = false;  // a blocker met before the stick was certain
     double max_q = 0.0;
     numerics::Dopri5Stats stats;
     std::int64_t slip_events = 0;
@@ -507,9 +508,12 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         if (hertz && engaged && ya[Q] > q_engage && yb[Q] <= q_engage) consider(Ev::disengage, ode.locate(Q, q_engage));
         if (adhesive && !out.stick_certain && ya[ED] < d_stick && yb[ED] >= d_stick)
             consider(Ev::stick, ode.locate(ED, d_stick));
-        // Stuck and rolling or sliding into a neighbouring body (the crevice between two deposits):
-        // the quasi-static model takes over there and stops the particle against both.
-        if (out.stick_certain) {
+        // Rolling or sliding into a neighbouring body (the crevice between two deposits): the
+        // quasi-static model takes over there and stops the particle against both. Also during
+        // the impact itself, before the stick is certain: the single-contact episode cannot
+        // describe the double collision, and letting it run on overlapped the neighbour (by up to
+        // 0.02 r_p: the centre moves ~v_t t_c ~ 30 nm during an impact); such ends are counted.
+        {
             for (const TargetGeometry& b : blockers) {
                 auto gap = [&](const Vec& yy) {
                     return height_above(b, P.x0 + P.L * yy.template segment<3>(X)) / (P.rp * P.L) - 1.0;
@@ -567,6 +571,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             break;
         }
         if (ev == Ev::block) {
+            out.blocked_in_impact = !out.stick_certain;
             out.end = FullRun::End::quasi_static;
             out.y = y_ev;
             break;
@@ -725,6 +730,7 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
         r.stats.full_steps += full.stats.steps, r.stats.full_rejected += full.stats.rejected;
         r.stats.rhs_evals += full.stats.rhs_evals;
         r.stats.slip_events += full.slip_events;
+        r.blocked_in_impact = r.blocked_in_impact || full.blocked_in_impact;
         r.stick_certain = r.stick_certain || full.stick_certain;
         const Vec& ye = full.y;
         r.max_overlap = std::max(r.max_overlap, Law::overlap(full.max_q) * u.length);

@@ -90,6 +90,9 @@ struct ObliqueResult {
     double twist_angle = 0.0;          // rad: integral of |Omega_t| dt
     bool stick_certain = false;        // the normal energy fell below the rupture point's
     bool blocked = false;              // the post-stick motion ended against one of the blockers
+    bool blocked_in_impact = false;    // ... met already during the impact, before the stick was certain
+                                       // (a double collision the single-contact episode cannot describe:
+                                       // stopped against both)
     ObliqueEnergy energy;
     ObliqueStats stats;
 };
