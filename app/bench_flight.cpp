@@ -31,7 +31,8 @@ int bench_flight(const BenchOptions& opt) {
     s.flow->model = FlowModel::kuwabara;
     struct Row {
         double dp, rtol, median_us, phi, phi_error;
-        double steps;  // mean CVODE steps per flight
+        double steps;           // mean CVODE steps per flight
+        double approach_steps;  // mean DOP853 steps per flight (solver.flight.approach)
         std::string method;
     };
     std::vector<Row> rows;
@@ -41,11 +42,14 @@ int bench_flight(const BenchOptions& opt) {
         const ParticleInFlow p = particle_in_flow(s, *flow);
         FlightSolverSpec ref;
         ref.rtol = 1e-12, ref.atol = 1e-14;
+        ref.approach = FlightSolverSpec::Approach::cvode;  // the reference: CVODE from the inlet
         TrajectoryIntegrator ref_fl(*flow, p, ref);
         const double phi_ref = limiting_trajectories(ref_fl, *flow, 1e-10).phi;
+        for (const auto approach : {FlightSolverSpec::Approach::dop853, FlightSolverSpec::Approach::cvode})
         for (double rtol : {1e-4, 1e-6, 1e-8, 1e-10}) {
             FlightSolverSpec sol;
             sol.rtol = rtol, sol.atol = rtol * 1e-2;
+            sol.approach = approach;
             TrajectoryIntegrator fl(*flow, p, sol);
             const double phi = limiting_trajectories(fl, *flow, std::max(1e-10, 0.01 * rtol)).phi;
             // seeds across the cell's upstream boundary: hits and misses
@@ -54,12 +58,13 @@ int bench_flight(const BenchOptions& opt) {
             // flight's own cost; the table gives the median of that over the seeds.
             constexpr int kTimings = 5;
             std::vector<double> times;
-            long steps = 0;
+            long steps = 0, approach_steps = 0;
             const double b = flow->inlet().y_max;
             constexpr int kSeeds = 41;
             for (int k = 0; k < kSeeds; ++k) {
                 const FlightState start = inlet_state(*flow, flow->velocity() * b * (k / 20.0 - 1.0) * 0.98);
-                steps += fl.fly(start).steps;  // deterministic: the same on every repetition
+                const FlightResult once = fl.fly(start);  // deterministic: the same on every repetition
+                steps += once.steps, approach_steps += once.approach_steps;
                 double best = std::numeric_limits<double>::infinity();
                 for (int rep = 0; rep < kTimings; ++rep) {
                     int n = 0;
@@ -75,9 +80,11 @@ int bench_flight(const BenchOptions& opt) {
                 times.push_back(best);
             }
             std::sort(times.begin(), times.end());
+            const std::string cvode = fl.method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams";
+            const std::string method = std::string(fl.approach_method()) == "dop853" ? "dop853+" + cvode : cvode;
             rows.push_back({dp, rtol, times[times.size() / 2], phi, std::abs(phi - phi_ref), double(steps) / kSeeds,
-                            fl.method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams"});
-            std::cerr << fmt::format("  d_p {:g} rtol {:g}: {:.3g} us\n", dp, rtol, times[times.size() / 2]);
+                            double(approach_steps) / kSeeds, method});
+            std::cerr << fmt::format("  d_p {:g} {} rtol {:g}: {:.3g} us\n", dp, method, rtol, times[times.size() / 2]);
         }
     }
     if (!opt.csv.empty()) {
@@ -92,18 +99,19 @@ int bench_flight(const BenchOptions& opt) {
         for (const Row& r : rows)
             j.push_back({{"particle_diameter", r.dp}, {"rtol", r.rtol}, {"median_time_us", r.median_us}, {"phi", r.phi},
                          {"phi_error", r.phi_error}, {"integrator", r.method},
-                         {"steps_per_flight", r.steps}});
+                         {"steps_per_flight", r.steps}, {"approach_steps_per_flight", r.approach_steps}});
         std::cout << j.dump(2) << '\n';
         return 0;
     }
     std::cout << "fiberstick bench flight: Kuwabara cell (solidity 0.05), 20 um fiber, U0 = 1 m/s, rho_p = 1050;\n"
                  "per seed (41 across the cell) the fastest of 5 timings, the median over the seeds (the machine is shared:\n"
-                 "load from other jobs only adds time); steps per flight: mean over the seeds; phi error against rtol 1e-12.\n\n";
-    std::cout << fmt::format("{:>8} {:>8} {:>12} {:>18} {:>12} {:>14} {:>12}\n", "d_p", "rtol", "integrator", "median µs/flight",
-                             "steps/flight", "phi", "phi error");
+                 "load from other jobs only adds time); steps per flight: mean over the seeds (CVODE's, and DOP853's on the\n"
+                 "approach beyond the bodies' reach, solver.flight.approach); phi error against CVODE from the inlet at rtol 1e-12.\n\n";
+    std::cout << fmt::format("{:>8} {:>8} {:>18} {:>18} {:>12} {:>15} {:>14} {:>12}\n", "d_p", "rtol", "integrator",
+                             "median µs/flight", "cvode steps", "approach steps", "phi", "phi error");
     for (const Row& r : rows)
-        std::cout << fmt::format("{:>8.3g} {:>8.0e} {:>12} {:>18.4g} {:>12.1f} {:>14.9f} {:>12.2e}\n", r.dp, r.rtol, r.method,
-                                 r.median_us, r.steps, r.phi, r.phi_error);
+        std::cout << fmt::format("{:>8.3g} {:>8.0e} {:>18} {:>18.4g} {:>12.1f} {:>15.1f} {:>14.9f} {:>12.2e}\n", r.dp, r.rtol,
+                                 r.method, r.median_us, r.steps, r.approach_steps, r.phi, r.phi_error);
     return 0;
 }
 

@@ -29,6 +29,7 @@ struct Row {
     double particles_per_second = 0;
     double flight_us = 0, queries_us = 0, impact_us = 0, deposit_us = 0;  // CPU per particle
     double flights_per_particle = 0, steps_per_flight = 0, impacts_per_particle = 0, steps_per_impact = 0;
+    double approach_steps_per_flight = 0;  // DOP853's beyond the bodies' reach (steps_per_flight: CVODE's)
     deposit::Interval eta, h;
     std::int64_t injected = 0;
 };
@@ -49,6 +50,7 @@ Row measure(const std::string& label, const std::vector<std::string>& overrides,
         row.impact_us = 1e6 * t.impact / n, row.deposit_us = 1e6 * t.deposit / n;
         row.flights_per_particle = double(t.flights) / n;
         row.steps_per_flight = double(t.flight_steps) / double(std::max<std::int64_t>(1, t.flights));
+        row.approach_steps_per_flight = double(t.flight_approach_steps) / double(std::max<std::int64_t>(1, t.flights));
         row.impacts_per_particle = double(r.counts.impacts) / n;
         row.steps_per_impact =
             double(t.full_model_steps + t.reduced_model_steps) / double(std::max<std::int64_t>(1, r.counts.impacts));
@@ -76,12 +78,14 @@ int bench_run(const BenchOptions& opt, int repeat) {
         std::ofstream out(opt.csv);
         if (!out) throw InputError(fmt::format("bench run: cannot write --csv file '{}'", opt.csv));
         out << "deposit,contact_rtol,flight_rtol,particles_per_second,flight_us,queries_us,impact_us,deposit_us,"
-               "flights_per_particle,steps_per_flight,impacts_per_particle,steps_per_impact,eta,eta_low,eta_high,h,h_low,h_high\n";
+               "flights_per_particle,steps_per_flight,impacts_per_particle,steps_per_impact,eta,eta_low,eta_high,h,h_low,h_high,"
+               "approach_steps_per_flight\n";
         for (const Row& r : rows)
-            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g}\n",
+            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g}\n",
                                r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.flight_us, r.queries_us,
                                r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight, r.impacts_per_particle,
-                               r.steps_per_impact, r.eta.value, r.eta.low, r.eta.high, r.h.value, r.h.low, r.h.high);
+                               r.steps_per_impact, r.eta.value, r.eta.low, r.eta.high, r.h.value, r.h.low, r.h.high,
+                               r.approach_steps_per_flight);
     }
     if (opt.json) {
         nlohmann::json j = nlohmann::json::array();
@@ -94,6 +98,7 @@ int bench_run(const BenchOptions& opt, int repeat) {
                           {{"flight", r.flight_us}, {"deposit_queries", r.queries_us}, {"impacts", r.impact_us}, {"deposit", r.deposit_us}}},
                          {"flights_per_particle", r.flights_per_particle},
                          {"steps_per_flight", r.steps_per_flight},
+                         {"approach_steps_per_flight", r.approach_steps_per_flight},
                          {"impacts_per_particle", r.impacts_per_particle},
                          {"steps_per_impact", r.steps_per_impact},
                          {"eta", {{"value", r.eta.value}, {"ci95", {r.eta.low, r.eta.high}}}},
@@ -105,13 +110,14 @@ int bench_run(const BenchOptions& opt, int repeat) {
         "fiberstick bench run: the built-in default scene ({} particles), one thread, median of {} runs per row;\n"
         "CPU microseconds per injected particle (flight without / with the deposit index queries, impacts, deposit commits).\n\n",
         rows.front().injected, repeat);
-    std::cout << fmt::format("{:>13} {:>8} {:>8} {:>12} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>9} {:>10}  {:<30} {}\n", "deposit",
+    std::cout << fmt::format("{:>13} {:>8} {:>8} {:>12} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>10} {:>9} {:>10}  {:<30} {}\n", "deposit",
                              "contact", "flight", "particles/s", "flight", "queries", "impacts", "deposit", "flights/p",
-                             "steps/fl", "impacts/p", "steps/imp", "eta [95%]", "h");
+                             "steps/fl", "approach/fl", "impacts/p", "steps/imp", "eta [95%]", "h");
     for (const Row& r : rows)
-        std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>12.0f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
+        std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>12.0f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
                                  r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.flight_us, r.queries_us,
-                                 r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight, r.impacts_per_particle,
+                                 r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight,
+                                 r.approach_steps_per_flight, r.impacts_per_particle,
                                  r.steps_per_impact, fmt::format("{:.4f} [{:.4f}, {:.4f}]", r.eta.value, r.eta.low, r.eta.high),
                                  r.h.value);
     std::cout << "\ntarget (issue 6): 10,000 particles/s per core on the default scene.\n";

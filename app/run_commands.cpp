@@ -454,12 +454,14 @@ int run(const RunOptions& o) {
                     {"impact_full_model_steps", r.timings.full_model_steps},
                     {"flights", r.timings.flights},
                     {"flight_steps", r.timings.flight_steps},
+                    {"flight_approach_steps", r.timings.flight_approach_steps},
                     {"impact_reduced_model_steps", r.timings.reduced_model_steps},
                     {"particles_per_second", rate}};
     j["interrupted"] = r.interrupted;
     j["failure"] = r.failure.empty() || r.inlet_reached ? nlohmann::json(nullptr) : nlohmann::json(r.failure);
     j["stopped"] = r.inlet_reached ? nlohmann::json(r.failure) : nlohmann::json(nullptr);
     j["flight_method"] = r.flight_method;
+    j["flight_approach"] = r.flight_approach;
     j["window"] = r.window;
     if (scene.deposit.accumulate) {
         j["window_coverage"] = r.window_coverage;
@@ -494,9 +496,9 @@ int run(const RunOptions& o) {
     else if (r.interrupted)
         fmt::format_to(out, "INTERRUPTED (Ctrl-C): the outputs cover the {} of {} particles finished\n", c.injected,
                        scene.injection.count);
-    fmt::format_to(out, "particle d_p = {:g} um, fiber d_f = {:g} um, flow {} U0 = {:g} m/s; seeding window |y| <= {:.6g} um; flight {}\n",
+    fmt::format_to(out, "particle d_p = {:g} um, fiber d_f = {:g} um, flow {} U0 = {:g} m/s; seeding window |y| <= {:.6g} um; flight {} (approach {})\n",
                    scene.particle.diameter * um, scene.fiber->diameter * um, to_string(scene.flow->model),
-                   scene.flow->velocity, r.window * um, r.flight_method);
+                   scene.flow->velocity, r.window * um, r.flight_method, r.flight_approach);
     fmt::format_to(out, "Stokes number Stk = tau U0/d_f = {:.6g}  (St_a = tau U0/a_f = {:.6g}); interception R = d_p/d_f = {:.6g}; "
                         "Reynolds Re = {:.4g}\n",
                    r.particle.stokes_diameter, r.particle.stokes_radius, r.particle.interception, r.particle.reynolds);

@@ -384,6 +384,80 @@ TEST(Flight, LeavesEarlyOnlyBehindEveryBody) {
     EXPECT_TRUE(line.fly(s).left_downstream);
 }
 
+// The approach beyond the bodies' reach is flown by DOP853, then CVODE takes over
+// (solver.flight.approach): the same ends and contact points as CVODE from the inlet, within the
+// tolerances, with CVODE's start-up from the inlet saved.
+TEST(Flight, ApproachByDop853AgreesWithCvodeFromTheInlet) {
+    const auto kuw = make_flow_field(flow_of(FlowModel::kuwabara), kFiber);
+    const double a = 0.5 * kFiber, R = 0.1;
+    FlightSolverSpec rk = tight(1e-10), cv = tight(1e-10);
+    cv.approach = FlightSolverSpec::Approach::cvode;
+    TrajectoryIntegrator with(*kuw, particle(1.0, R), rk), without(*kuw, particle(1.0, R), cv);
+    EXPECT_STREQ(with.approach_method(), "dop853");
+    EXPECT_STREQ(without.approach_method(), "cvode");
+    int hits = 0, misses = 0;
+    for (const double y : {0.0, 0.05, -0.1, 0.15, -0.2, 0.6, 2.0, 4.3}) {
+        const FlightState start = inlet_state(*kuw, y * kU * a);
+        const FlightResult p = with.fly(start), q = without.fly(start);
+        ASSERT_EQ(p.end, q.end) << "y0 " << y;
+        EXPECT_GT(p.approach_steps, 0) << "y0 " << y;
+        EXPECT_EQ(q.approach_steps, 0);
+        EXPECT_LT(p.steps, q.steps) << "y0 " << y;
+        if (p.end == FlightEnd::fiber_contact) {
+            ++hits;
+            EXPECT_NEAR((p.state.position - q.state.position).norm(), 0.0, 1e-8 * a) << "y0 " << y;
+            EXPECT_NEAR(p.state.time, q.state.time, 1e-8 * a / kU) << "y0 " << y;
+            EXPECT_NEAR(p.normal_speed, q.normal_speed, 1e-8 * kU) << "y0 " << y;
+        } else {
+            ++misses;
+            // (also from the approach, when never within reach; near the cell's edge it leaves sideways)
+            if (std::abs(y) < 3.0) {
+                EXPECT_TRUE(p.left_downstream) << "y0 " << y;
+            }
+        }
+    }
+    EXPECT_GE(hits, 3);
+    EXPECT_GE(misses, 2);
+    // near the cell's edge the particle never comes within reach: it leaves in the approach
+    const FlightResult edge = with.fly(inlet_state(*kuw, 0.99 * kU * kuw->cell_radius()));
+    EXPECT_EQ(edge.end, FlightEnd::outlet);
+    EXPECT_EQ(edge.steps, 0);
+    EXPECT_NEAR(edge.state.position.head<2>().norm(), kuw->cell_radius(), 1e-9 * a);
+    EXPECT_EQ(without.fly(inlet_state(*kuw, 0.99 * kU * kuw->cell_radius())).end, FlightEnd::outlet);
+}
+
+// A deposit that reaches out towards the inlet ends the approach before its reach: the particle
+// that flies into it hits it, as with CVODE from the inlet; an index that cannot tell its
+// extent gets no approach.
+TEST(Flight, ApproachEndsBeforeTheReachOfTheDeposit) {
+    const auto kuw = make_flow_field(flow_of(FlowModel::kuwabara), kFiber);
+    const double a = 0.5 * kFiber, R = 0.1;
+    const FlightState start = inlet_state(*kuw, 0.5 * kU * a);
+    FlightSolverSpec cv = tight(1e-10);
+    cv.approach = FlightSolverSpec::Approach::cvode;
+    TrajectoryIntegrator with(*kuw, particle(1.0, R), tight(1e-10)), without(*kuw, particle(1.0, R), cv);
+    std::vector<FlightState> path;
+    without.fly(start, &path);
+    std::size_t k = 0;  // a point of the path 3 a_f from the axis: a sphere there is flown into
+    while (k < path.size() && path[k].position.head<2>().norm() > 3.0 * a) ++k;
+    ASSERT_LT(k, path.size());
+    ObstacleList deposit;
+    deposit.spheres.push_back({path[k].position + Eigen::Vector3d(0.0, 0.05 * a, 0.0), 0.15 * a, 4});
+    with.set_obstacles(&deposit);
+    without.set_obstacles(&deposit);
+    const FlightResult p = with.fly(start), q = without.fly(start);
+    ASSERT_EQ(p.end, FlightEnd::deposit_contact);
+    ASSERT_EQ(q.end, FlightEnd::deposit_contact);
+    EXPECT_EQ(p.obstacle.id, 4);
+    EXPECT_GT(p.approach_steps, 0);
+    EXPECT_NEAR((p.state.position - q.state.position).norm(), 0.0, 1e-8 * a);
+    struct Unknown final : ObstacleIndex {
+        void near(const Eigen::Vector3d&, double, std::vector<SphereObstacle>&) const override {}
+    } unknown;
+    with.set_obstacles(&unknown);
+    EXPECT_EQ(with.fly(start).approach_steps, 0);
+}
+
 TEST(Flight, ContactsAreHandedToTheImpactEngine) {
     Scene sc;
     sc.source = "test";

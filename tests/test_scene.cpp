@@ -598,6 +598,7 @@ TEST(SceneFlight, GoodFlightFileParsesEveryKey) {
     EXPECT_DOUBLE_EQ(s.solver.flight.rtol, 1e-7);
     EXPECT_DOUBLE_EQ(s.solver.flight.atol, 1e-9);
     EXPECT_EQ(s.solver.flight.max_steps, 20000);
+    EXPECT_EQ(s.solver.flight.approach, FlightSolverSpec::Approach::cvode);
     // the contact tables still apply
     EXPECT_EQ(s.contact.normal, NormalModel::hertz);
     EXPECT_DOUBLE_EQ(s.solver.contact.rtol, 1e-9);
@@ -639,6 +640,9 @@ TEST(SceneFlight, DefaultsOfFlightKeys) {
     EXPECT_DOUBLE_EQ(s.solver.flight.rtol, 1e-8);
     EXPECT_DOUBLE_EQ(s.solver.flight.atol, 1e-10);
     EXPECT_EQ(s.solver.flight.max_steps, 1000000);
+    EXPECT_EQ(s.solver.flight.approach, FlightSolverSpec::Approach::dop853);
+    EXPECT_STREQ(to_string(s.solver.flight.approach), "dop853");
+    EXPECT_THROW(parse(kFiber + "[flow]\n[solver.flight]\napproach = \"rk4\"\n"), InputError);
 }
 
 TEST(SceneFlight, FiberWithoutFlowIsAllowed) {

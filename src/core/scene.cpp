@@ -110,6 +110,7 @@ constexpr std::string_view kKeys[] = {
     "solver.flight.atol",
     "solver.flight.max_steps",
     "solver.flight.step_change_threshold",
+    "solver.flight.approach",
 };
 
 // Enumerated string values; the same tables give to_string().
@@ -132,6 +133,8 @@ constexpr Choice<ContactMethod> kContactMethods[] = {{"auto", ContactMethod::aut
                                                      {"dopri5", ContactMethod::dopri5},
                                                      {"dop853", ContactMethod::dop853},
                                                      {"cvode_bdf", ContactMethod::cvode_bdf}};
+constexpr Choice<FlightSolverSpec::Approach> kFlightApproaches[] = {{"dop853", FlightSolverSpec::Approach::dop853},
+                                                                  {"cvode", FlightSolverSpec::Approach::cvode}};
 constexpr Choice<ImpactMode> kImpactModes[] = {
     {"integrate", ImpactMode::integrate}, {"map", ImpactMode::map}, {"auto", ImpactMode::automatic}};
 constexpr Choice<FirstContactLoss::Kind> kLossKinds[] = {
@@ -818,6 +821,7 @@ Scene build_scene(const SceneReader& r, std::string source,
     sf.max_steps = r.integer("solver.flight.max_steps", kMaxSteps).value_or(sf.max_steps);
     sf.step_change_threshold =
         r.number("solver.flight.step_change_threshold", kStepChangeThreshold, sf.step_change_threshold);
+    sf.approach = r.choice("solver.flight.approach", kFlightApproaches, sf.approach);
     return s;
 }
 
@@ -864,6 +868,7 @@ const char* to_string(RuptureRule v) { return name_of<RuptureRule>(kRuptureRules
 const char* to_string(FiberRadiusRule v) { return name_of<FiberRadiusRule>(kFiberRadiusRules, v); }
 const char* to_string(ContactMethod v) { return name_of<ContactMethod>(kContactMethods, v); }
 const char* to_string(ImpactMode v) { return name_of<ImpactMode>(kImpactModes, v); }
+const char* to_string(FlightSolverSpec::Approach v) { return name_of<FlightSolverSpec::Approach>(kFlightApproaches, v); }
 const char* to_string(TwistingLimit v) { return name_of<TwistingLimit>(kTwistingLimits, v); }
 const char* to_string(CaptureRule v) { return name_of<CaptureRule>(kCaptureRules, v); }
 const char* to_string(FlowModel v) { return name_of<FlowModel>(kFlowModels, v); }

@@ -163,6 +163,9 @@ struct FlightSolverSpec {
     // factor (CVodeSetEtaFixedStepBounds; CVODE's own default 1.5). Smooth flights gain from
     // changing sooner: CVODE otherwise stalls at order 4-5 with a step it could double.
     double step_change_threshold = 1.05;
+    // The approach, beyond the reach of every body (cell fields): flown by DOP853 (no root to
+    // watch there, and no multistep start-up at order 1 from the inlet), or by CVODE throughout.
+    enum class Approach { dop853, cvode } approach = Approach::dop853;
 };
 
 struct SolverSpec {
@@ -197,6 +200,7 @@ const char* to_string(NormalModel);
 const char* to_string(RuptureRule);
 const char* to_string(FiberRadiusRule);
 const char* to_string(ContactMethod);
+const char* to_string(FlightSolverSpec::Approach);
 const char* to_string(FlowModel);
 const char* to_string(DragLaw);
 const char* to_string(StokesLength);

@@ -95,6 +95,7 @@ std::int64_t Deposit::add(const Eigen::Vector3d& position, double radius, std::i
     column.insert(at, {p.position, radius, n});
     largest_radius_ = std::max(largest_radius_, radius);
     downstream_extent_ = std::max(downstream_extent_, position.x() + radius);
+    radial_extent_ = std::max(radial_extent_, position.head<2>().norm() + radius);
     particles_.push_back(std::move(p));
     return n;
 }

@@ -51,6 +51,7 @@ public:
 
     void near(const Eigen::Vector3d& point, double reach, std::vector<flight::SphereObstacle>& out) const override;
     double downstream_extent() const override { return downstream_extent_; }
+    double radial_extent() const override { return radial_extent_; }
 
     const std::vector<DepositedParticle>& particles() const { return particles_; }
     std::size_t size() const { return particles_.size(); }
@@ -76,6 +77,7 @@ private:
     double fiber_radius_, length_, cell_;
     double largest_radius_ = 0.0;
     double downstream_extent_ = -std::numeric_limits<double>::infinity();  // largest x of a surface, m
+    double radial_extent_ = -std::numeric_limits<double>::infinity();      // largest r of a surface, m
     std::vector<DepositedParticle> particles_;
     std::unordered_map<ColumnKey, Column, ColumnHash> columns_;
 };

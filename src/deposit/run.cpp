@@ -68,14 +68,21 @@ public:
     // added within it cannot make a history stale)
     double downstream_extent() const override {
         const double x = std::max(dep_->downstream_extent(), dep_->fiber_radius());
-        queries.push_back({Vector3d(x, 0.0, 0.0), 0.0, true});
+        queries.push_back({Vector3d(x, 0.0, 0.0), 0.0, Query::Kind::downstream});
         return x;
+    }
+    double radial_extent() const override {
+        const double r = std::max(dep_->radial_extent(), dep_->fiber_radius());
+        queries.push_back({Vector3d(r, 0.0, 0.0), 0.0, Query::Kind::radial});
+        return r;
     }
     double seconds() const { return seconds_; }
     struct Query {
         Vector3d point;
         double reach;
-        bool downstream = false;  // a downstream_extent() query: point.x() is what it returned
+        // near(): the spheres within reach of point; downstream_extent() and radial_extent():
+        // point.x() is what they returned
+        enum class Kind { near, downstream, radial } kind = Kind::near;
     };
     mutable std::vector<Query> queries;
 
@@ -96,7 +103,7 @@ struct Outcome {
     double max_correction = 0.0;
     bool inlet_blocked = false;  // the start position lies inside the deposit
     double flight_s = 0.0, impact_s = 0.0;
-    std::int64_t full_steps = 0, reduced_steps = 0, flight_steps = 0, flights = 0;
+    std::int64_t full_steps = 0, reduced_steps = 0, flight_steps = 0, flights = 0, approach_steps = 0;
     double query_s = 0.0;  // inside flight_s: the deposit index's queries
     std::exception_ptr error;
 };
@@ -157,7 +164,7 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         const flight::FlightResult fr = flight.fly(state);
         const auto t1 = Clock::now();
         out.flight_s += seconds(t0, t1);
-        out.flight_steps += fr.steps, ++out.flights;
+        out.flight_steps += fr.steps, ++out.flights, out.approach_steps += fr.approach_steps;
         if (fr.end == flight::FlightEnd::outlet) {
             out.end.fate = out.end.contacts == 0 ? Fate::exited : was_detached ? Fate::detached : Fate::rebounded;
             return;
@@ -272,11 +279,15 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
 
 // Whether a deposit added at `c` (radius rc) would have been returned by one of the queries
 // (the index returns spheres whose surface is within the reach; periodic in z), or reaches
-// further downstream than a downstream_extent() query returned.
+// further downstream or out from the axis than a downstream_extent() or radial_extent() query returned.
 bool seen_by(const std::vector<RecordingIndex::Query>& queries, const Vector3d& c, double rc, double length) {
     for (const auto& q : queries) {
-        if (q.downstream) {
+        if (q.kind == RecordingIndex::Query::Kind::downstream) {
             if (c.x() + rc > q.point.x()) return true;
+            continue;
+        }
+        if (q.kind == RecordingIndex::Query::Kind::radial) {
+            if (c.head<2>().norm() + rc > q.point.x()) return true;
             continue;
         }
         double dz = std::fmod(q.point.z() - c.z(), length);
@@ -343,6 +354,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     res.particle = sh.particle;
     res.window = sh.window;
     res.flight_method = flights[0]->method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams";
+    res.flight_approach = flights[0]->approach_method();
     res.adhesion_parameter = sh.fiber_setup.surface_energy /
                              (scene.particle.density * scene.flow->velocity * scene.flow->velocity * sh.particle.radius);
     res.deposit = std::make_unique<Deposit>(sh.fiber.radius, sh.length, sh.particle.radius);
@@ -422,6 +434,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             res.timings.deposit_queries += o.query_s;
             res.timings.full_model_steps += o.full_steps, res.timings.reduced_model_steps += o.reduced_steps;
             res.timings.flight_steps += o.flight_steps, res.timings.flights += o.flights;
+            res.timings.flight_approach_steps += o.approach_steps;
             ++c.injected;
             if (o.end.contacts > 0) ++c.collided;
             c.impacts += std::int64_t(o.impacts.size());

@@ -25,6 +25,9 @@ public:
     // The largest x (downstream) of any obstacle's surface, m; -infinity when there is none.
     // +infinity (the default) when not known: the flight then never ends early downstream.
     virtual double downstream_extent() const { return std::numeric_limits<double>::infinity(); }
+    // The largest distance of any obstacle's surface from the fiber axis, m; -infinity when there
+    // is none, +infinity (the default) when not known (the flight's approach phase then ends at once).
+    virtual double radial_extent() const { return std::numeric_limits<double>::infinity(); }
 };
 
 // A plain list, searched linearly: for tests and small deposits.
@@ -39,6 +42,11 @@ public:
         double x = -std::numeric_limits<double>::infinity();
         for (const SphereObstacle& s : spheres) x = std::max(x, s.center.x() + s.radius);
         return x;
+    }
+    double radial_extent() const override {
+        double r = -std::numeric_limits<double>::infinity();
+        for (const SphereObstacle& s : spheres) r = std::max(r, s.center.head<2>().norm() + s.radius);
+        return r;
     }
 };
 

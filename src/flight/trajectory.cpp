@@ -1,6 +1,7 @@
 #include "flight/trajectory.hpp"
 
 #include "core/errors.hpp"
+#include "numerics/dop853.hpp"
 #include "numerics/illinois.hpp"
 
 #include <fmt/format.h>
@@ -12,6 +13,11 @@
 #include <numbers>
 
 namespace fiberstick::flight {
+
+namespace {
+// a_f beyond the bodies' reach where the approach integrator hands over to CVODE
+constexpr double kApproachMargin = 0.1;
+}  // namespace
 
 const char* to_string(FlightEnd e) {
     switch (e) {
@@ -207,6 +213,17 @@ struct FlightSystem final : sundials::OdeSystem {
     }
 };
 
+// The flight's right-hand side for the explicit approach integrator (six components; a 2-D
+// flight's last two stay zero).
+using ApproachState = Eigen::Matrix<double, 6, 1>;
+struct ApproachRhs {
+    FlightSystem* sys;
+    void operator()(const ApproachState& y, ApproachState& f) const {
+        f.setZero();
+        sys->rhs(0.0, y.data(), f.data());
+    }
+};
+
 }  // namespace
 
 struct TrajectoryIntegrator::Impl {
@@ -216,13 +233,15 @@ struct TrajectoryIntegrator::Impl {
     sundials::Method method;
     const ObstacleIndex* index = nullptr;
     std::vector<SphereObstacle> watched;  // parallel to sys.centre
-    std::vector<double> approach;         // (X - c_i) . V of each watched sphere at the last step's end
+    std::vector<double> approach_rate;    // (X - c_i) . V of each watched sphere at the last step's end
     std::array<double, 6> y_work{};       // interpolated states (closest approaches)
     // x / a_f beyond which a particle moving downstream stays so (u_x >= 0 proven, no upstream
     // gravity); infinity: never
     double downstream_from = std::numeric_limits<double>::infinity();
+    double behind_all_bodies(double& cached) const;
+    bool approach_rk = true;  // fly the approach to the bodies' reach by DOP853 (cell fields)
     void clear_watched() {
-        watched.clear(), approach.clear();
+        watched.clear(), approach_rate.clear();
         sys.centre.clear(), sys.reach2.clear();
     }
     void setup_roots() {
@@ -284,11 +303,24 @@ TrajectoryIntegrator::TrajectoryIntegrator(const FlowField& flow, const Particle
     const double rho_min = 1.0 + std::max(s.R, 0.01);
     if (particle.gravity_hat.x() >= 0.0 && flow.streamwise_velocity_nonnegative(rho_min))
         impl_->downstream_from = rho_min;
+    // (not for stiff flights, St_a < 0.05: an explicit method would crawl at its stability limit)
+    impl_->approach_rk = solver.approach == FlightSolverSpec::Approach::dop853 && impl_->method == sundials::Method::adams;
 }
 
 TrajectoryIntegrator::~TrajectoryIntegrator() = default;
 
 sundials::Method TrajectoryIntegrator::method() const { return impl_->method; }
+
+const char* TrajectoryIntegrator::approach_method() const {
+    return impl_->approach_rk && impl_->sys.cell ? "dop853" : "cvode";
+}
+
+// x / a_f beyond which no body can be touched (the fiber's and the deposit's downstream extent
+// plus R); asked of the index once per flight, when first needed.
+double TrajectoryIntegrator::Impl::behind_all_bodies(double& cached) const {
+    if (std::isnan(cached)) cached = std::max(1.0, index ? index->downstream_extent() / sys.a : 1.0) + sys.R;
+    return cached;
+}
 
 FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<FlightState>* path) {
     FlightSystem& s = impl_->sys;
@@ -309,13 +341,71 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     const Eigen::Vector2d er0(-std::cos(phi0), std::sin(phi0)), ep0(std::sin(phi0), std::cos(phi0));
     std::array<double, 6> y0{rho0 - 1.0, phi0, V0.dot(er0), V0.dot(ep0) / rho0, start.position.z() / a,
                              start.velocity.z() / U};
-    std::array<double, 6> y_prev = y0;
     double t_prev = start.time / T;
-    cv.set_max_step(0.0);
-    cv.set_stop_time(t_prev + max_time / T);
-    cv.reinit(t_prev, std::span<const double>(y0.data(), s.n));
+    const double t_stop = t_prev + max_time / T;
+    Impl& m = *impl_;
     FlightResult r;
     r.method = impl_->method;
+    // Behind every body and moving downstream: drag relaxes V_x towards u_x >= 0 (and gravity
+    // does not pull upstream), so V_x stays positive and x only grows; nothing is left to hit.
+    double behind_all = std::numeric_limits<double>::quiet_NaN();
+    auto left_behind = [&](const Eigen::Vector3d& X, const Eigen::Vector3d& V) {
+        return !path && V.x() > 0.0 && X.x() > m.downstream_from && X.x() > m.behind_all_bodies(behind_all);
+    };
+    // Approach: beyond the reach of every body (the fiber's and the deposit's radial extent plus
+    // R, and a margin for CVODE's start-up at order 1) nothing can be touched and no root needs
+    // watching; DOP853 flies that part in a few long steps, then CVODE takes over. Its error
+    // scale is the flight's (relative on the gap, the radial velocity against 1 there).
+    if (!path && m.approach_rk && s.cell && y0[0] > s.R + kApproachMargin) {
+        const double extent = std::max(1.0, m.index ? m.index->radial_extent() / a : 1.0);
+        const double hand_over = extent + s.R + kApproachMargin - 1.0;  // in the gap s
+        if (y0[0] > hand_over) {
+            numerics::Dopri5Settings set{s.rtol, s.atol, impl_->sol.max_steps, 0.0};
+            numerics::Dop853<6, ApproachRhs> rk(ApproachRhs{&s}, set);
+            ApproachState scale = ApproachState::Ones();
+            scale[0] = 0.0, scale[2] = s.rtol / s.atol;
+            rk.set_atol_scale(scale);
+            rk.init(t_prev, Eigen::Map<const ApproachState>(y0.data()));
+            for (;;) {
+                const numerics::StepStatus st = rk.step();
+                if (st != numerics::StepStatus::ok)
+                    throw NumericalError(fmt::format(
+                        "flight: the approach integrator (DOP853) failed ({}) at t = {:.6g} s; gap to the fiber {:.6g} m, "
+                        "angle from the upstream axis {:.6g} rad, radial speed {:.6g} m/s",
+                        st == numerics::StepStatus::too_many_steps ? "more than solver.flight.max_steps steps"
+                                                                     : "step failure",
+                        rk.s() * T, rk.y()[0] * a, rk.y()[1], rk.y()[2] * U));
+                ++r.approach_steps;
+                const ApproachState& yb = rk.y();
+                if (yb[0] <= hand_over || yb[0] >= s.s_exit) {  // at the reach, or out of the cell
+                    const bool out = yb[0] > hand_over;
+                    const auto at = rk.locate(0, out ? s.s_exit : hand_over);
+                    if (out) {
+                        r.end = FlightEnd::outlet;
+                        r.state = to_state(at.s, std::span<const double>(at.y.data(), s.n));
+                        return r;
+                    }
+                    t_prev = at.s;
+                    std::copy(at.y.data(), at.y.data() + 6, y0.begin());
+                    break;
+                }
+                const bool behind = m.downstream_from < 1.0 + yb[0] && [&] {
+                    const FlightSystem::Cartesian q = s.cartesian(yb.data());
+                    return left_behind(q.X, q.V);
+                }();
+                if (rk.s() >= t_stop || behind) {
+                    r.end = rk.s() >= t_stop ? FlightEnd::time_limit : FlightEnd::outlet;
+                    r.left_downstream = r.end == FlightEnd::outlet;
+                    r.state = to_state(rk.s(), std::span<const double>(yb.data(), s.n));
+                    return r;
+                }
+            }
+        }
+    }
+    std::array<double, 6> y_prev = y0;
+    cv.set_max_step(0.0);
+    cv.set_stop_time(t_stop);
+    cv.reinit(t_prev, std::span<const double>(y0.data(), s.n));
     // the contact's outward normal and approach speed, at the normalised state y
     auto fiber_contact_at = [&](const double* y) {
         r.normal = Eigen::Vector3d(-std::cos(y[1]), std::sin(y[1]), 0.0);
@@ -329,8 +419,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     };
     long steps = 0;
     int root_restarts = 0;
-    // x / a_f (normalised) beyond which no body can be touched: asked of the index once, when needed
-    double behind_all = std::numeric_limits<double>::quiet_NaN();
+
     // Obstacles: the index is asked for every sphere within `reach` of a query point Q. A sphere
     // it does not return has its surface farther than reach from Q, so the particle cannot touch
     // it while it stays within `safe_range` = reach - R of Q. All returned spheres are watched by
@@ -343,7 +432,6 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     // so CVODE's sign bookkeeping holds.
     const double base_reach = 0.5 + 4.0 * s.R;  // a_f
     double safe_range = base_reach - s.R;
-    Impl& m = *impl_;
     auto refresh = [&](const double* y, double next_path) {
         const auto [X, V] = s.cartesian(y);
         const double reach = std::max(base_reach, s.R + next_path / 0.8);
@@ -358,7 +446,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             const double d = s.R + f.radius / a;
             s.centre.push_back(c);
             s.reach2.push_back(d * d);
-            m.approach.push_back((X - c).dot(V));
+            m.approach_rate.push_back((X - c).dot(V));
         }
         s.query_point = X;
     };
@@ -486,9 +574,9 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
                 for (std::size_t i = 0; i < s.centre.size(); ++i) {
                     const Eigen::Vector3d c = s.centre[i];
                     const double rate_b = (Xb - c).dot(Vb);
-                    if (m.approach[i] < 0.0 && rate_b >= 0.0 &&
+                    if (m.approach_rate[i] < 0.0 && rate_b >= 0.0 &&
                         0.5 * ((Xa - c).norm() + (Xb - c).norm() - L) <= std::sqrt(s.reach2[i])) {
-                        const double tc = sign_change(t_prev, t, m.approach[i], rate_b, [&](const double* yy) {
+                        const double tc = sign_change(t_prev, t, m.approach_rate[i], rate_b, [&](const double* yy) {
                             const FlightSystem::Cartesian q = s.cartesian(yy);
                             return (q.X - c).dot(q.V);
                         }, false);
@@ -498,7 +586,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
                             if (tx < t_hit) t_hit = tx, hit_fiber = false, hit_sphere = i, y_hit = m.y_work;
                         }
                     }
-                    m.approach[i] = rate_b;
+                    m.approach_rate[i] = rate_b;
                 }
             }
             if (t_hit < std::numeric_limits<double>::infinity()) {
@@ -520,15 +608,9 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             }
             if (s.cell ? res.roots[1] > 0 : (res.roots[1] > 0 || res.roots[2] > 0)) return finish(FlightEnd::outlet);
         }
-        // Behind every body and moving downstream: drag relaxes V_x towards u_x >= 0 (and gravity
-        // does not pull upstream), so V_x stays positive and x only grows; nothing is left to hit.
-        if (!path && Vb.x() > 0.0 && Xb.x() > m.downstream_from) {
-            if (std::isnan(behind_all))
-                behind_all = std::max(1.0, m.index ? m.index->downstream_extent() / a : 1.0) + s.R;
-            if (Xb.x() > behind_all) {
-                r.left_downstream = true;
-                return finish(FlightEnd::outlet);
-            }
+        if (left_behind(Xb, Vb)) {
+            r.left_downstream = true;
+            return finish(FlightEnd::outlet);
         }
         if (s.obstacles) {
             // the next step: a new query if it could leave 0.8 of the safe range

@@ -56,7 +56,8 @@ struct FlightResult {
     // (the flow's u_x >= 0 there); `state` is where it was then, not on the domain's edge
     bool left_downstream = false;
     sundials::Method method = sundials::Method::adams;
-    long steps = 0, rhs_evals = 0, root_evals = 0;
+    long steps = 0, rhs_evals = 0, root_evals = 0;  // CVODE's
+    long approach_steps = 0;  // DOP853's, beyond the bodies' reach (solver.flight.approach)
 };
 
 // The start of a particle: on the inlet line at stream function psi, moving with the fluid.
@@ -77,6 +78,9 @@ public:
     // max_time (e.g. a point particle stalled at the stagnation point).
     FlightResult fly(const FlightState& start, std::vector<FlightState>* path = nullptr);
     sundials::Method method() const;
+    // "dop853" when the approach beyond the bodies' reach is flown by DOP853 (solver.flight.approach
+    // on a cell field), else "cvode".
+    const char* approach_method() const;
     double max_time = 0.0;  // s; default 1e4 a_f / U0
     // Deposited particles to watch for (not owned; nullptr = none). With obstacles the flight is
     // integrated in 3-D; every sphere the index returns near the particle is watched by one root
