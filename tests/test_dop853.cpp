@@ -98,3 +98,48 @@ TEST(Dop853, ReportsTooManySteps) {
     for (int k = 0; k < 5 && st == StepStatus::ok; ++k) st = ode.step();
     EXPECT_EQ(st, StepStatus::too_many_steps);
 }
+
+// A right-hand side that reads only its leading components (kInputs) gets stage states without
+// the quadratures after them (zero there; only the steps' end states carry them), and the results
+// are bit-identical to integrating the same system as a whole: the quadrature's values are
+// combined from the stages' slopes either way.
+namespace {
+using Vec3 = Eigen::Matrix<double, 3, 1>;
+struct OscillatorEnergy {  // y'' = -y and E' = y'^2 (a quadrature that reads nothing of itself)
+    long* with_quadrature;
+    void operator()(const Vec3& y, Vec3& f) const {
+        f << y[1], -y[0], y[1] * y[1];
+        if (y[2] != 0.0) ++*with_quadrature;
+    }
+};
+struct OscillatorEnergyInputs : OscillatorEnergy {
+    static constexpr int kInputs = 2;
+};
+template <template <int, class> class Integrator>
+void quadratures_skipped_and_identical(int stages) {
+    long whole_seen = 0, split_seen = 0;
+    const Dopri5Settings set{1e-9, 1e-12, 100000, 0.0};
+    Integrator<3, OscillatorEnergy> whole(OscillatorEnergy{&whole_seen}, set);
+    Integrator<3, OscillatorEnergyInputs> split(OscillatorEnergyInputs{{&split_seen}}, set);
+    whole.init(0.0, Vec3(1.0, 0.0, 0.0));
+    split.init(0.0, Vec3(1.0, 0.0, 0.0));
+    while (whole.s() < 10.0) {
+        ASSERT_EQ(whole.step(), StepStatus::ok);
+        ASSERT_EQ(split.step(), StepStatus::ok);
+        ASSERT_EQ(whole.s(), split.s());
+        for (int i = 0; i < 3; ++i) ASSERT_EQ(whole.y()[i], split.y()[i]) << i;
+    }
+    const auto& st = split.stats();
+    ASSERT_EQ(st.rhs_evals, whole.stats().rhs_evals);
+    // every attempt's intermediate stages saw the quadrature in the whole system, none in the split one
+    const long attempts = st.steps + st.rejected;
+    EXPECT_GE(whole_seen, attempts * (stages - 1));
+    EXPECT_LE(split_seen, attempts + 1);
+    // E(s) = s/2 - sin(2 s)/4
+    const double s = split.s();
+    EXPECT_NEAR(split.y()[2], 0.5 * s - 0.25 * std::sin(2.0 * s), 1e-7);
+}
+}  // namespace
+
+TEST(Dop853, StagesSkipTheQuadraturesTheRightHandSideDoesNotRead) { quadratures_skipped_and_identical<Dop853>(12); }
+TEST(Dopri5, StagesSkipTheQuadraturesTheRightHandSideDoesNotRead) { quadratures_skipped_and_identical<Dopri5>(6); }

@@ -161,6 +161,9 @@ template <class Law>
 struct FullModel {
     const Params* P;
     Modes m;
+    // the right-hand side reads the state up to the rolling spring; the works and path lengths
+    // after it are quadratures (the integrators skip their stage values)
+    static constexpr int kInputs = ED;
 
     void evaluate(const Vec& y, Eval& e, Vec* f) const {
         const Params& p = *P;

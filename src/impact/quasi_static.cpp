@@ -82,6 +82,9 @@ ContactRadius contact_radius(const Setup& s, double w) {
 struct Model {
     const Setup* S;
     Modes m;
+    // the right-hand side reads position, velocity, spin and time; the works and path lengths
+    // after them are quadratures (the integrator skips their stage values)
+    static constexpr int kInputs = WS;
 
     // Solves the constrained rigid-body dynamics for the accelerations and reactions.
     void evaluate(const Vec& y, State& e) const {

@@ -206,31 +206,34 @@ private:
     // the 8th-order solution y1.
     void stages(const Vec& y, const Vec& f, double h, Vec& y1) {
         using namespace dop853;
+        // the stage states: only the components the right-hand side reads
+        constexpr int M = rhs_inputs<Rhs, N>();
         Vec t;
-        t = y + h * (a21 * f);
+        t.template tail<N - M>().setZero();
+        auto at = [&](const auto& slope) { t.template head<M>() = y.template head<M>() + h * slope.template head<M>(); };
+        at(a21 * f);
         eval(t, k_[2]);
-        t = y + h * (a31 * f + a32 * k_[2]);
+        at(a31 * f + a32 * k_[2]);
         eval(t, k_[3]);
-        t = y + h * (a41 * f + a43 * k_[3]);
+        at(a41 * f + a43 * k_[3]);
         eval(t, k_[4]);
-        t = y + h * (a51 * f + a53 * k_[3] + a54 * k_[4]);
+        at(a51 * f + a53 * k_[3] + a54 * k_[4]);
         eval(t, k_[5]);
-        t = y + h * (a61 * f + a64 * k_[4] + a65 * k_[5]);
+        at(a61 * f + a64 * k_[4] + a65 * k_[5]);
         eval(t, k_[6]);
-        t = y + h * (a71 * f + a74 * k_[4] + a75 * k_[5] + a76 * k_[6]);
+        at(a71 * f + a74 * k_[4] + a75 * k_[5] + a76 * k_[6]);
         eval(t, k_[7]);
-        t = y + h * (a81 * f + a84 * k_[4] + a85 * k_[5] + a86 * k_[6] + a87 * k_[7]);
+        at(a81 * f + a84 * k_[4] + a85 * k_[5] + a86 * k_[6] + a87 * k_[7]);
         eval(t, k_[8]);
-        t = y + h * (a91 * f + a94 * k_[4] + a95 * k_[5] + a96 * k_[6] + a97 * k_[7] + a98 * k_[8]);
+        at(a91 * f + a94 * k_[4] + a95 * k_[5] + a96 * k_[6] + a97 * k_[7] + a98 * k_[8]);
         eval(t, k_[9]);
-        t = y + h * (a101 * f + a104 * k_[4] + a105 * k_[5] + a106 * k_[6] + a107 * k_[7] + a108 * k_[8] +
-                     a109 * k_[9]);
+        at(a101 * f + a104 * k_[4] + a105 * k_[5] + a106 * k_[6] + a107 * k_[7] + a108 * k_[8] + a109 * k_[9]);
         eval(t, k_[10]);
-        t = y + h * (a111 * f + a114 * k_[4] + a115 * k_[5] + a116 * k_[6] + a117 * k_[7] + a118 * k_[8] +
-                     a119 * k_[9] + a1110 * k_[10]);
+        at(a111 * f + a114 * k_[4] + a115 * k_[5] + a116 * k_[6] + a117 * k_[7] + a118 * k_[8] + a119 * k_[9] +
+           a1110 * k_[10]);
         eval(t, k_[11]);
-        t = y + h * (a121 * f + a124 * k_[4] + a125 * k_[5] + a126 * k_[6] + a127 * k_[7] + a128 * k_[8] +
-                     a129 * k_[9] + a1210 * k_[10] + a1211 * k_[11]);
+        at(a121 * f + a124 * k_[4] + a125 * k_[5] + a126 * k_[6] + a127 * k_[7] + a128 * k_[8] + a129 * k_[9] +
+           a1210 * k_[10] + a1211 * k_[11]);
         eval(t, k_[12]);
         bk_ = b1 * f + b6 * k_[6] + b7 * k_[7] + b8 * k_[8] + b9 * k_[9] + b10 * k_[10] + b11 * k_[11] + b12 * k_[12];
         y1 = y + h * bk_;
@@ -246,15 +249,18 @@ private:
         const Vec& k1 = f_prev_;
         const Vec& k13 = f_;  // f at the step's end
         // the stages k_[..] belong to the last attempt; after an accepted step that is this step
+        constexpr int M = rhs_inputs<Rhs, N>();
         Vec t, k14, k15, k16;
-        t = y + h * (a141 * k1 + a147 * k_[7] + a148 * k_[8] + a149 * k_[9] + a1410 * k_[10] + a1411 * k_[11] +
-                     a1412 * k_[12] + a1413 * k13);
+        t.template tail<N - M>().setZero();
+        auto at = [&](const auto& slope) { t.template head<M>() = y.template head<M>() + h * slope.template head<M>(); };
+        at(a141 * k1 + a147 * k_[7] + a148 * k_[8] + a149 * k_[9] + a1410 * k_[10] + a1411 * k_[11] + a1412 * k_[12] +
+           a1413 * k13);
         eval(t, k14);
-        t = y + h * (a151 * k1 + a156 * k_[6] + a157 * k_[7] + a158 * k_[8] + a1511 * k_[11] + a1512 * k_[12] +
-                     a1513 * k13 + a1514 * k14);
+        at(a151 * k1 + a156 * k_[6] + a157 * k_[7] + a158 * k_[8] + a1511 * k_[11] + a1512 * k_[12] + a1513 * k13 +
+           a1514 * k14);
         eval(t, k15);
-        t = y + h * (a161 * k1 + a166 * k_[6] + a167 * k_[7] + a168 * k_[8] + a169 * k_[9] + a1613 * k13 +
-                     a1614 * k14 + a1615 * k15);
+        at(a161 * k1 + a166 * k_[6] + a167 * k_[7] + a168 * k_[8] + a169 * k_[9] + a1613 * k13 + a1614 * k14 +
+           a1615 * k15);
         eval(t, k16);
         const Vec ydiff = y_ - y, bspl = h * k1 - ydiff;
         r_[0] = y, r_[1] = ydiff, r_[2] = bspl, r_[3] = ydiff - h * k13 - bspl;

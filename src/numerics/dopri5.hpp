@@ -147,16 +147,20 @@ private:
         // error coefficients b - b_hat
         static constexpr double e1 = 71.0 / 57600.0, e3 = -71.0 / 16695.0, e4 = 71.0 / 1920.0,
                                 e5 = -17253.0 / 339200.0, e6 = 22.0 / 525.0, e7 = -1.0 / 40.0;
+        // the stage states: only the components the right-hand side reads
+        constexpr int M = rhs_inputs<Rhs, N>();
         Vec k2, k3, k4, k5, k6, t;
-        t = y + h * (a21 * f);
+        t.template tail<N - M>().setZero();
+        auto at = [&](const auto& slope) { t.template head<M>() = y.template head<M>() + h * slope.template head<M>(); };
+        at(a21 * f);
         eval(t, k2);
-        t = y + h * (a31 * f + a32 * k2);
+        at(a31 * f + a32 * k2);
         eval(t, k3);
-        t = y + h * (a41 * f + a42 * k2 + a43 * k3);
+        at(a41 * f + a42 * k2 + a43 * k3);
         eval(t, k4);
-        t = y + h * (a51 * f + a52 * k2 + a53 * k3 + a54 * k4);
+        at(a51 * f + a52 * k2 + a53 * k3 + a54 * k4);
         eval(t, k5);
-        t = y + h * (a61 * f + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5);
+        at(a61 * f + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5);
         eval(t, k6);
         y1 = y + h * (b1 * f + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6);
         eval(y1, f1);

@@ -29,6 +29,19 @@ struct Dopri5Stats {
 
 enum class StepStatus { ok, too_many_steps, step_underflow, not_finite };
 
+// How many leading components of the state the right-hand side reads (Rhs::kInputs, else all):
+// the rest are quadratures (energies, path lengths) integrated alongside, whose stage values
+// nobody reads, so the stages leave them out.
+template <class Rhs, int N>
+constexpr int rhs_inputs() {
+    if constexpr (requires { Rhs::kInputs; }) {
+        static_assert(Rhs::kInputs > 0 && Rhs::kInputs <= N);
+        return Rhs::kInputs;
+    } else {
+        return N;
+    }
+}
+
 template <int N, class Rhs>
 class RkCore {
 public:
