@@ -27,6 +27,7 @@ struct Row {
     std::string deposit;  // "accumulating" | "clean fiber"
     double contact_rtol = 0, flight_rtol = 0;
     double particles_per_second = 0;
+    double best_particles_per_second = 0;  // the fastest of the repeats (other jobs' load only adds time)
     double flight_us = 0, queries_us = 0, impact_us = 0, deposit_us = 0;  // CPU per particle
     double flights_per_particle = 0, steps_per_flight = 0, impacts_per_particle = 0, steps_per_impact = 0;
     double approach_steps_per_flight = 0;  // DOP853's beyond the bodies' reach (steps_per_flight: CVODE's)
@@ -58,7 +59,9 @@ Row measure(const std::string& label, const std::vector<std::string>& overrides,
         runs.push_back(row);
     }
     std::sort(runs.begin(), runs.end(), [](const Row& a, const Row& b) { return a.particles_per_second < b.particles_per_second; });
-    return runs[runs.size() / 2];
+    Row median = runs[runs.size() / 2];
+    median.best_particles_per_second = runs.back().particles_per_second;
+    return median;
 }
 
 }  // namespace
@@ -71,7 +74,8 @@ int bench_run(const BenchOptions& opt, int repeat) {
             std::vector<std::string> set = {fmt::format("solver.contact.rtol={:g}", rtol)};
             if (!accumulate) set.push_back("deposit.accumulate=false");
             rows.push_back(measure(label, set, repeat));
-            std::cerr << fmt::format("  {} contact rtol {:g}: {:.0f} particles/s\n", label, rtol, rows.back().particles_per_second);
+            std::cerr << fmt::format("  {} contact rtol {:g}: {:.0f} particles/s (fastest run {:.0f})\n", label, rtol,
+                                     rows.back().particles_per_second, rows.back().best_particles_per_second);
         }
     }
     if (!opt.csv.empty()) {
@@ -79,13 +83,13 @@ int bench_run(const BenchOptions& opt, int repeat) {
         if (!out) throw InputError(fmt::format("bench run: cannot write --csv file '{}'", opt.csv));
         out << "deposit,contact_rtol,flight_rtol,particles_per_second,flight_us,queries_us,impact_us,deposit_us,"
                "flights_per_particle,steps_per_flight,impacts_per_particle,steps_per_impact,eta,eta_low,eta_high,h,h_low,h_high,"
-               "approach_steps_per_flight\n";
+               "approach_steps_per_flight,best_particles_per_second\n";
         for (const Row& r : rows)
-            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g}\n",
+            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{:.6g}\n",
                                r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.flight_us, r.queries_us,
                                r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight, r.impacts_per_particle,
                                r.steps_per_impact, r.eta.value, r.eta.low, r.eta.high, r.h.value, r.h.low, r.h.high,
-                               r.approach_steps_per_flight);
+                               r.approach_steps_per_flight, r.best_particles_per_second);
     }
     if (opt.json) {
         nlohmann::json j = nlohmann::json::array();
@@ -94,6 +98,7 @@ int bench_run(const BenchOptions& opt, int repeat) {
                          {"contact_rtol", r.contact_rtol},
                          {"flight_rtol", r.flight_rtol},
                          {"particles_per_second", r.particles_per_second},
+                         {"best_particles_per_second", r.best_particles_per_second},
                          {"cpu_us_per_particle",
                           {{"flight", r.flight_us}, {"deposit_queries", r.queries_us}, {"impacts", r.impact_us}, {"deposit", r.deposit_us}}},
                          {"flights_per_particle", r.flights_per_particle},
@@ -107,15 +112,16 @@ int bench_run(const BenchOptions& opt, int repeat) {
         return 0;
     }
     std::cout << fmt::format(
-        "fiberstick bench run: the built-in default scene ({} particles), one thread, median of {} runs per row;\n"
-        "CPU microseconds per injected particle (flight without / with the deposit index queries, impacts, deposit commits).\n\n",
+        "fiberstick bench run: the built-in default scene ({} particles), one thread, median of {} runs per row (best: the\n"
+        "fastest of them; the machine is shared and other jobs' load only adds time); CPU microseconds per injected\n"
+        "particle (flight without / with the deposit index queries, impacts, deposit commits).\n\n",
         rows.front().injected, repeat);
-    std::cout << fmt::format("{:>13} {:>8} {:>8} {:>12} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>10} {:>9} {:>10}  {:<30} {}\n", "deposit",
-                             "contact", "flight", "particles/s", "flight", "queries", "impacts", "deposit", "flights/p",
+    std::cout << fmt::format("{:>13} {:>8} {:>8} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>10} {:>9} {:>10}  {:<30} {}\n", "deposit",
+                             "contact", "flight", "particles/s", "best", "flight", "queries", "impacts", "deposit", "flights/p",
                              "steps/fl", "approach/fl", "impacts/p", "steps/imp", "eta [95%]", "h");
     for (const Row& r : rows)
-        std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>12.0f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
-                                 r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.flight_us, r.queries_us,
+        std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>12.0f} {:>8.0f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
+                                 r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.best_particles_per_second, r.flight_us, r.queries_us,
                                  r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight,
                                  r.approach_steps_per_flight, r.impacts_per_particle,
                                  r.steps_per_impact, fmt::format("{:.4f} [{:.4f}, {:.4f}]", r.eta.value, r.eta.low, r.eta.high),
