@@ -366,10 +366,20 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     // one thread: strictly sequential; more: speculative batches (see run.hpp). Without
     // accumulation the particles are independent: large batches, nothing is ever stale.
     const bool accumulate = scene.deposit.accumulate;
-    const std::int64_t batch = !accumulate ? 256 * threads : threads == 1 ? 1 : 64 * threads;
+    // An accumulating deposit makes a batch's later histories stale when an earlier one deposits
+    // where they looked (they are then flown again, one by one): the batch halves while more
+    // than half go stale (down to one particle per thread) and doubles while fewer than a fifth
+    // do. The results do not depend on it (every committed history is the sequential one).
+    const std::int64_t max_batch = !accumulate ? 256 * threads : threads == 1 ? 1 : 64 * threads;
+    std::int64_t batch = max_batch, last_stale = 0;
     std::vector<Outcome> outs;
     RunCounts& c = res.counts;
     for (std::int64_t k0 = 0; k0 < total; k0 += batch) {
+        if (accumulate && threads > 1 && k0 > 0) {
+            const double stale_fraction = double(last_stale) / double(batch);  // (the last batch was full)
+            if (stale_fraction > 0.5) batch = std::max<std::int64_t>(threads, batch / 2);
+            else if (stale_fraction < 0.2) batch = std::min(max_batch, 2 * batch);
+        }
         if (control.stop && control.stop->load()) {
             res.interrupted = true;
             break;
@@ -392,6 +402,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
         for (auto& th : pool) th.join();
         // commit in order
         std::vector<std::int64_t> added;  // deposits added in this batch
+        last_stale = 0;
         const auto tc = Clock::now();
         for (std::int64_t k = k0; k < k1; ++k) {
             Outcome& o = outs[std::size_t(k - k0)];
@@ -403,7 +414,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
                 }
             if (stale) {
                 o = Outcome{};
-                ++res.timings.recomputed;
+                ++res.timings.recomputed, ++last_stale;
                 try {
                     simulate(sh, k, *flights[0], dep, o);
                 } catch (...) {
