@@ -388,7 +388,9 @@ TEST(Flight, LeavesEarlyOnlyBehindEveryBody) {
 // (solver.flight.approach): the same ends and contact points as CVODE from the inlet, within the
 // tolerances, with CVODE's start-up from the inlet saved.
 TEST(Flight, ApproachByDop853AgreesWithCvodeFromTheInlet) {
-    const auto kuw = make_flow_field(flow_of(FlowModel::kuwabara), kFiber);
+  for (const FlowModel model : {FlowModel::kuwabara, FlowModel::potential}) {
+    SCOPED_TRACE(to_string(model));
+    const auto kuw = make_flow_field(flow_of(model), kFiber);
     const double a = 0.5 * kFiber, R = 0.1;
     FlightSolverSpec rk = tight(1e-10), cv = tight(1e-10);
     cv.approach = FlightSolverSpec::Approach::cvode;
@@ -406,7 +408,7 @@ TEST(Flight, ApproachByDop853AgreesWithCvodeFromTheInlet) {
         if (p.end == FlightEnd::fiber_contact) {
             ++hits;
             EXPECT_NEAR((p.state.position - q.state.position).norm(), 0.0, 1e-8 * a) << "y0 " << y;
-            EXPECT_NEAR(p.state.time, q.state.time, 1e-8 * a / kU) << "y0 " << y;
+            EXPECT_NEAR(p.state.time, q.state.time, 1e-8 * q.state.time) << "y0 " << y;
             EXPECT_NEAR(p.normal_speed, q.normal_speed, 1e-8 * kU) << "y0 " << y;
         } else {
             ++misses;
@@ -418,12 +420,36 @@ TEST(Flight, ApproachByDop853AgreesWithCvodeFromTheInlet) {
     }
     EXPECT_GE(hits, 3);
     EXPECT_GE(misses, 2);
+    if (!kuw->is_cell()) continue;
     // near the cell's edge the particle never comes within reach: it leaves in the approach
     const FlightResult edge = with.fly(inlet_state(*kuw, 0.99 * kU * kuw->cell_radius()));
     EXPECT_EQ(edge.end, FlightEnd::outlet);
     EXPECT_EQ(edge.steps, 0);
     EXPECT_NEAR(edge.state.position.head<2>().norm(), kuw->cell_radius(), 1e-9 * a);
     EXPECT_EQ(without.fly(inlet_state(*kuw, 0.99 * kU * kuw->cell_radius())).end, FlightEnd::outlet);
+  }
+}
+
+// An open field's box is left in the approach too (uniform flow, gravity across it: the particle
+// settles out through the side at 2 U0 long before it passes the fiber), where CVODE's exit root
+// puts it.
+TEST(Flight, ApproachLeavesAnOpenFieldsBoxWhereCvodeDoes) {
+    const auto uni = make_flow_field(flow_of(FlowModel::uniform), kFiber);
+    const double a = 0.5 * kFiber;
+    FlightSolverSpec cv = tight(1e-10);
+    cv.approach = FlightSolverSpec::Approach::cvode;
+    const ParticleInFlow p = particle(1.0, 0.1, Eigen::Vector3d(0.0, 2.0, 0.0));  // g a_f / U0^2 = 2 across the flow
+    TrajectoryIntegrator with(*uni, p, tight(1e-10)), without(*uni, p, cv);
+    const FlightState start = inlet_state(*uni, 5.0 * kU * a);
+    const FlightResult q = without.fly(start), r = with.fly(start);
+    ASSERT_EQ(q.end, FlightEnd::outlet);
+    ASSERT_EQ(r.end, FlightEnd::outlet);
+    EXPECT_EQ(r.steps, 0);  // never within reach of the fiber
+    EXPECT_GT(r.approach_steps, 0);
+    EXPECT_NEAR(r.state.position.y(), uni->y_extent(), 1e-9 * a);  // out through the side
+    EXPECT_NEAR((r.state.position - q.state.position).norm(), 0.0, 1e-7 * a);
+    EXPECT_NEAR(r.state.time, q.state.time, 1e-8 * q.state.time);
+    EXPECT_FALSE(r.left_downstream);
 }
 
 // A deposit that reaches out towards the inlet ends the approach before its reach: the particle

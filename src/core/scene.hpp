@@ -163,7 +163,7 @@ struct FlightSolverSpec {
     // factor (CVodeSetEtaFixedStepBounds; CVODE's own default 1.5). Smooth flights gain from
     // changing sooner: CVODE otherwise stalls at order 4-5 with a step it could double.
     double step_change_threshold = 1.05;
-    // The approach, beyond the reach of every body (cell fields): flown by DOP853 (no root to
+    // The approach, beyond the reach of every body: flown by DOP853 (no root to
     // watch there, and no multistep start-up at order 1 from the inlet), or by CVODE throughout.
     enum class Approach { dop853, cvode } approach = Approach::dop853;
 };

@@ -112,7 +112,7 @@ struct RunResult {
     std::string failure;                  // non-empty: a numerical failure stopped the run (particle, state)
     bool inlet_reached = false;           // the run stopped because the deposit grew out to the inlet
     std::string flight_method;            // "cvode_adams" | "cvode_bdf"
-    std::string flight_approach;          // "dop853" | "cvode" (solver.flight.approach, cell fields)
+    std::string flight_approach;          // "dop853" | "cvode" (solver.flight.approach; cvode for stiff flights)
 };
 
 // Whether an impulse (N s) on a held deposit of this mass would pull it off its holder: the part

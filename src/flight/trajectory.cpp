@@ -312,7 +312,7 @@ TrajectoryIntegrator::~TrajectoryIntegrator() = default;
 sundials::Method TrajectoryIntegrator::method() const { return impl_->method; }
 
 const char* TrajectoryIntegrator::approach_method() const {
-    return impl_->approach_rk && impl_->sys.cell ? "dop853" : "cvode";
+    return impl_->approach_rk ? "dop853" : "cvode";
 }
 
 // x / a_f beyond which no body can be touched (the fiber's and the deposit's downstream extent
@@ -355,8 +355,9 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     // Approach: beyond the reach of every body (the fiber's and the deposit's radial extent plus
     // R, and a margin for CVODE's start-up at order 1) nothing can be touched and no root needs
     // watching; DOP853 flies that part in a few long steps, then CVODE takes over. Its error
-    // scale is the flight's (relative on the gap, the radial velocity against 1 there).
-    if (!path && m.approach_rk && s.cell && y0[0] > s.R + kApproachMargin) {
+    // scale is the flight's (relative on the gap, the radial velocity against 1 there). Leaving
+    // the domain first (a cell's circle, an open field's box) ends the flight there.
+    if (!path && m.approach_rk && y0[0] > s.R + kApproachMargin) {
         const double extent = std::max(1.0, m.index ? m.index->radial_extent() / a : 1.0);
         const double hand_over = extent + s.R + kApproachMargin - 1.0;  // in the gap s
         if (y0[0] > hand_over) {
@@ -377,14 +378,26 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
                         rk.s() * T, rk.y()[0] * a, rk.y()[1], rk.y()[2] * U));
                 ++r.approach_steps;
                 const ApproachState& yb = rk.y();
-                if (yb[0] <= hand_over || yb[0] >= s.s_exit) {  // at the reach, or out of the cell
-                    const bool out = yb[0] > hand_over;
-                    const auto at = rk.locate(0, out ? s.s_exit : hand_over);
-                    if (out) {
-                        r.end = FlightEnd::outlet;
+                // out of the domain: the cell's circle, or an open field's box (as CVODE's exit roots)
+                auto outside = [&](const ApproachState& yy) {
+                    if (s.cell) return yy[0] - s.s_exit;
+                    const double rho = 1.0 + yy[0], X = -rho * std::cos(yy[1]), Y = rho * std::sin(yy[1]);
+                    return std::max(X - s.x_exit, Y * Y - s.y_exit2);
+                };
+                const double g_out = outside(yb), g_in = outside(rk.y_prev());
+                if (g_out > 0.0 || (g_out == 0.0 && g_in < 0.0)) {
+                    r.end = FlightEnd::outlet;
+                    if (g_in < 0.0) {  // crossed within the step
+                        const auto at = s.cell ? rk.locate(0, s.s_exit)
+                                               : rk.locate_fn([&](const ApproachState& yy, const ApproachState&) { return outside(yy); });
                         r.state = to_state(at.s, std::span<const double>(at.y.data(), s.n));
-                        return r;
+                    } else {  // started on the edge (the inlet) and moved out
+                        r.state = to_state(rk.s_prev(), std::span<const double>(rk.y_prev().data(), s.n));
                     }
+                    return r;
+                }
+                if (yb[0] <= hand_over) {  // at the reach: CVODE from here
+                    const auto at = rk.locate(0, hand_over);
                     t_prev = at.s;
                     std::copy(at.y.data(), at.y.data() + 6, y0.begin());
                     break;

@@ -78,8 +78,8 @@ public:
     // max_time (e.g. a point particle stalled at the stagnation point).
     FlightResult fly(const FlightState& start, std::vector<FlightState>* path = nullptr);
     sundials::Method method() const;
-    // "dop853" when the approach beyond the bodies' reach is flown by DOP853 (solver.flight.approach
-    // on a cell field), else "cvode".
+    // "dop853" when the approach beyond the bodies' reach is flown by DOP853 (solver.flight.approach;
+    // not for stiff flights, which CVODE's BDF flies), else "cvode".
     const char* approach_method() const;
     double max_time = 0.0;  // s; default 1e4 a_f / U0
     // Deposited particles to watch for (not owned; nullptr = none). With obstacles the flight is
