@@ -239,7 +239,11 @@ struct TrajectoryIntegrator::Impl {
     // gravity); infinity: never
     double downstream_from = std::numeric_limits<double>::infinity();
     double behind_all_bodies(double& cached) const;
-    bool approach_rk = true;  // fly the approach to the bodies' reach by DOP853 (cell fields)
+    bool approach_rk = true;  // fly the approach to the bodies' reach by DOP853
+    // DOP853 from (t, y) until the gap falls to hand_over (true: t and y moved there) or the
+    // flight ends first (false: r holds its end), out of the domain, behind every body or at t_stop.
+    bool fly_approach(double& t, std::array<double, 6>& y, double hand_over, double t_stop, FlightResult& r,
+                      const auto& to_state, const auto& left_behind);
     void clear_watched() {
         watched.clear(), approach_rate.clear();
         sys.centre.clear(), sys.reach2.clear();
@@ -322,6 +326,60 @@ double TrajectoryIntegrator::Impl::behind_all_bodies(double& cached) const {
     return cached;
 }
 
+bool TrajectoryIntegrator::Impl::fly_approach(double& t, std::array<double, 6>& y, double hand_over, double t_stop,
+                                              FlightResult& r, const auto& to_state, const auto& left_behind) {
+    FlightSystem& s = sys;
+    numerics::Dopri5Settings set{s.rtol, s.atol, sol.max_steps, 0.0};
+    numerics::Dop853<6, ApproachRhs> rk(ApproachRhs{&s}, set);
+    ApproachState scale = ApproachState::Ones();
+    scale[0] = 0.0, scale[2] = s.rtol / s.atol;  // the flight's error weights, for a gap > R
+    rk.set_atol_scale(scale);
+    rk.init(t, Eigen::Map<const ApproachState>(y.data()));
+    // out of the domain: the cell's circle, or an open field's box (as CVODE's exit roots)
+    auto outside = [&](const ApproachState& yy) {
+        if (s.cell) return yy[0] - s.s_exit;
+        const double rho = 1.0 + yy[0], X = -rho * std::cos(yy[1]), Y = rho * std::sin(yy[1]);
+        return std::max(X - s.x_exit, Y * Y - s.y_exit2);
+    };
+    auto end_at = [&](FlightEnd end, double te, const ApproachState& ye) {
+        r.end = end;
+        r.state = to_state(te, std::span<const double>(ye.data(), s.n));
+        return false;
+    };
+    for (;;) {
+        const numerics::StepStatus st = rk.step();
+        if (st != numerics::StepStatus::ok)
+            throw NumericalError(fmt::format(
+                "flight: the approach integrator (DOP853) failed ({}) at t = {:.6g} s; gap to the fiber {:.6g} m, "
+                "angle from the upstream axis {:.6g} rad, radial speed {:.6g} m/s",
+                st == numerics::StepStatus::too_many_steps ? "more than solver.flight.max_steps steps" : "step failure",
+                rk.s() * s.a / s.U, rk.y()[0] * s.a, rk.y()[1], rk.y()[2] * s.U));
+        ++r.approach_steps;
+        const ApproachState& yb = rk.y();
+        const double g_out = outside(yb), g_in = outside(rk.y_prev());
+        if (g_out > 0.0 || (g_out == 0.0 && g_in < 0.0)) {
+            if (g_in >= 0.0) return end_at(FlightEnd::outlet, rk.s_prev(), rk.y_prev());  // from the edge (the inlet) out
+            const auto at = s.cell ? rk.locate(0, s.s_exit)
+                                   : rk.locate_fn([&](const ApproachState& yy, const ApproachState&) { return outside(yy); });
+            return end_at(FlightEnd::outlet, at.s, at.y);
+        }
+        if (yb[0] <= hand_over) {  // at the reach: CVODE from here
+            const auto at = rk.locate(0, hand_over);
+            t = at.s;
+            std::copy(at.y.data(), at.y.data() + 6, y.begin());
+            return true;
+        }
+        if (downstream_from < 1.0 + yb[0]) {
+            const FlightSystem::Cartesian q = s.cartesian(yb.data());
+            if (left_behind(q.X, q.V)) {
+                r.left_downstream = true;
+                return end_at(FlightEnd::outlet, rk.s(), yb);
+            }
+        }
+        if (rk.s() >= t_stop) return end_at(FlightEnd::time_limit, rk.s(), yb);
+    }
+}
+
 FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<FlightState>* path) {
     FlightSystem& s = impl_->sys;
     sundials::Cvode& cv = *impl_->cv;
@@ -360,60 +418,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     if (!path && m.approach_rk && y0[0] > s.R + kApproachMargin) {
         const double extent = std::max(1.0, m.index ? m.index->radial_extent() / a : 1.0);
         const double hand_over = extent + s.R + kApproachMargin - 1.0;  // in the gap s
-        if (y0[0] > hand_over) {
-            numerics::Dopri5Settings set{s.rtol, s.atol, impl_->sol.max_steps, 0.0};
-            numerics::Dop853<6, ApproachRhs> rk(ApproachRhs{&s}, set);
-            ApproachState scale = ApproachState::Ones();
-            scale[0] = 0.0, scale[2] = s.rtol / s.atol;
-            rk.set_atol_scale(scale);
-            rk.init(t_prev, Eigen::Map<const ApproachState>(y0.data()));
-            for (;;) {
-                const numerics::StepStatus st = rk.step();
-                if (st != numerics::StepStatus::ok)
-                    throw NumericalError(fmt::format(
-                        "flight: the approach integrator (DOP853) failed ({}) at t = {:.6g} s; gap to the fiber {:.6g} m, "
-                        "angle from the upstream axis {:.6g} rad, radial speed {:.6g} m/s",
-                        st == numerics::StepStatus::too_many_steps ? "more than solver.flight.max_steps steps"
-                                                                     : "step failure",
-                        rk.s() * T, rk.y()[0] * a, rk.y()[1], rk.y()[2] * U));
-                ++r.approach_steps;
-                const ApproachState& yb = rk.y();
-                // out of the domain: the cell's circle, or an open field's box (as CVODE's exit roots)
-                auto outside = [&](const ApproachState& yy) {
-                    if (s.cell) return yy[0] - s.s_exit;
-                    const double rho = 1.0 + yy[0], X = -rho * std::cos(yy[1]), Y = rho * std::sin(yy[1]);
-                    return std::max(X - s.x_exit, Y * Y - s.y_exit2);
-                };
-                const double g_out = outside(yb), g_in = outside(rk.y_prev());
-                if (g_out > 0.0 || (g_out == 0.0 && g_in < 0.0)) {
-                    r.end = FlightEnd::outlet;
-                    if (g_in < 0.0) {  // crossed within the step
-                        const auto at = s.cell ? rk.locate(0, s.s_exit)
-                                               : rk.locate_fn([&](const ApproachState& yy, const ApproachState&) { return outside(yy); });
-                        r.state = to_state(at.s, std::span<const double>(at.y.data(), s.n));
-                    } else {  // started on the edge (the inlet) and moved out
-                        r.state = to_state(rk.s_prev(), std::span<const double>(rk.y_prev().data(), s.n));
-                    }
-                    return r;
-                }
-                if (yb[0] <= hand_over) {  // at the reach: CVODE from here
-                    const auto at = rk.locate(0, hand_over);
-                    t_prev = at.s;
-                    std::copy(at.y.data(), at.y.data() + 6, y0.begin());
-                    break;
-                }
-                const bool behind = m.downstream_from < 1.0 + yb[0] && [&] {
-                    const FlightSystem::Cartesian q = s.cartesian(yb.data());
-                    return left_behind(q.X, q.V);
-                }();
-                if (rk.s() >= t_stop || behind) {
-                    r.end = rk.s() >= t_stop ? FlightEnd::time_limit : FlightEnd::outlet;
-                    r.left_downstream = r.end == FlightEnd::outlet;
-                    r.state = to_state(rk.s(), std::span<const double>(yb.data(), s.n));
-                    return r;
-                }
-            }
-        }
+        if (y0[0] > hand_over && !m.fly_approach(t_prev, y0, hand_over, t_stop, r, to_state, left_behind)) return r;
     }
     std::array<double, 6> y_prev = y0;
     cv.set_max_step(0.0);
@@ -432,7 +437,6 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     };
     long steps = 0;
     int root_restarts = 0;
-
     // Obstacles: the index is asked for every sphere within `reach` of a query point Q. A sphere
     // it does not return has its surface farther than reach from Q, so the particle cannot touch
     // it while it stays within `safe_range` = reach - R of Q. All returned spheres are watched by
