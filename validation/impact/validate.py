@@ -1121,11 +1121,16 @@ def step_report(a):
     A("")
     A(img(W["flight_png"], "work-precision of the flight"))
     A("")
-    f8 = [float(r["median_time_us"]) for r in W["flight"] if r["setting"] == "rtol=1e-08"]
-    A(f"Headline: {rng(f8, lambda x: '%.0f' % x)} µs per trajectory at rtol 1e-8 (5 µm and 1 µm spheres): the "
-      f"flight target ≤ 50 µs at rtol 1e-8 is {'met' if max(f8) <= 50 else '**NOT met**'} (per seed the fastest of 5 "
-      "timings, the median over 41 seeds; most of the rest is CVODE's own step, which Debian builds without "
-      "optimisation: README, Flight).")
+    f8 = [float(r["median_time_us"]) for r in W["flight"]
+          if r["setting"] == "rtol=1e-08" and r["method"].startswith("dop853+")]
+    c8 = [float(r["median_time_us"]) for r in W["flight"]
+          if r["setting"] == "rtol=1e-08" and not r["method"].startswith("dop853+")]
+    f8 = f8 or c8  # (an older bench without the approach rows)
+    A(f"Headline: {rng(f8, lambda x: '%.0f' % x)} µs per trajectory at rtol 1e-8 (5 µm and 1 µm spheres) with the "
+      f"default DOP853 approach" + (f" (CVODE from the inlet: {rng(c8, lambda x: '%.0f' % x)} µs)" if c8 and f8 is not c8 else "")
+      + f": the flight target ≤ 50 µs at rtol 1e-8 is {'met' if max(f8) <= 50 else '**NOT met**'} (per seed the "
+      "fastest of 5 timings, the median over 41 seeds; most of the rest is CVODE's own step, which Debian builds "
+      "without optimisation: README, Flight).")
     A("")
     # ---------------- stability
     A("### 1.5 Numerical stability")
