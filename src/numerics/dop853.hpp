@@ -206,11 +206,8 @@ private:
     // the 8th-order solution y1.
     void stages(const Vec& y, const Vec& f, double h, Vec& y1) {
         using namespace dop853;
-        // the stage states: only the components the right-hand side reads
-        constexpr int M = rhs_inputs<Rhs, N>();
-        Vec t;
-        t.template tail<N - M>().setZero();
-        auto at = [&](const auto& slope) { t.template head<M>() = y.template head<M>() + h * slope.template head<M>(); };
+        Vec t = this->stage_vector();  // (the stage states: only the components the right-hand side reads)
+        auto at = [&](const auto& slope) { this->stage_state(t, y, h, slope); };
         at(a21 * f);
         eval(t, k_[2]);
         at(a31 * f + a32 * k_[2]);
@@ -249,10 +246,8 @@ private:
         const Vec& k1 = f_prev_;
         const Vec& k13 = f_;  // f at the step's end
         // the stages k_[..] belong to the last attempt; after an accepted step that is this step
-        constexpr int M = rhs_inputs<Rhs, N>();
-        Vec t, k14, k15, k16;
-        t.template tail<N - M>().setZero();
-        auto at = [&](const auto& slope) { t.template head<M>() = y.template head<M>() + h * slope.template head<M>(); };
+        Vec t = this->stage_vector(), k14, k15, k16;
+        auto at = [&](const auto& slope) { this->stage_state(t, y, h, slope); };
         at(a141 * k1 + a147 * k_[7] + a148 * k_[8] + a149 * k_[9] + a1410 * k_[10] + a1411 * k_[11] + a1412 * k_[12] +
            a1413 * k13);
         eval(t, k14);

@@ -147,11 +147,8 @@ private:
         // error coefficients b - b_hat
         static constexpr double e1 = 71.0 / 57600.0, e3 = -71.0 / 16695.0, e4 = 71.0 / 1920.0,
                                 e5 = -17253.0 / 339200.0, e6 = 22.0 / 525.0, e7 = -1.0 / 40.0;
-        // the stage states: only the components the right-hand side reads
-        constexpr int M = rhs_inputs<Rhs, N>();
-        Vec k2, k3, k4, k5, k6, t;
-        t.template tail<N - M>().setZero();
-        auto at = [&](const auto& slope) { t.template head<M>() = y.template head<M>() + h * slope.template head<M>(); };
+        Vec k2, k3, k4, k5, k6, t = this->stage_vector();  // (stage states: the components the rhs reads)
+        auto at = [&](const auto& slope) { this->stage_state(t, y, h, slope); };
         at(a21 * f);
         eval(t, k2);
         at(a31 * f + a32 * k2);

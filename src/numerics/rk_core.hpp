@@ -91,6 +91,19 @@ protected:
         return std::min(h, 1e3);
     }
 
+    // Stage states: t = y + h slope on the components the right-hand side reads (rhs_inputs);
+    // the quadratures after them stay zero (stage_vector), as nobody reads them.
+    static constexpr int kStageInputs = rhs_inputs<Rhs, N>();
+    static Vec stage_vector() {
+        Vec t;
+        t.template tail<N - kStageInputs>().setZero();
+        return t;
+    }
+    template <class Slope>
+    static void stage_state(Vec& t, const Vec& y, double h, const Slope& slope) {
+        t.template head<kStageInputs>() = y.template head<kStageInputs>() + h * slope.template head<kStageInputs>();
+    }
+
     // The error scale of component i for a step from y_ to y1.
     double error_scale(int i, const Vec& y1) const {
         return (scaled_atol_ ? set_.atol * atol_scale_[i] : set_.atol) + set_.rtol * std::max(std::abs(y_[i]), std::abs(y1[i]));
