@@ -11,6 +11,7 @@
 
 #include <limits>
 #include <random>
+#include <vector>
 
 #include <cmath>
 
@@ -213,13 +214,17 @@ TEST(Flight, PolarSamplesAgreeWithTheCartesianField) {
 }
 
 TEST(Flight, DepositedParticlesAreHitAndGrazed) {
+  for (const auto near : {FlightSolverSpec::Near::dop853, FlightSolverSpec::Near::cvode}) {
+    SCOPED_TRACE(to_string(near));  // (solver.flight.near: both locate the contacts)
     // Uniform flow (straight lines): a deposited sphere upstream of the fiber, off its axis.
     const auto flow = make_flow_field(flow_of(FlowModel::uniform), kFiber);
     const double a = 0.5 * kFiber, R = 0.1, rp = R * a, ro = 0.15 * a;
     ObstacleList deposit;
     deposit.spheres.push_back({Eigen::Vector3d(-4.0 * a, 3.0 * a, 0.2 * a), ro, 17});
     deposit.spheres.push_back({Eigen::Vector3d(-2.0 * a, -5.0 * a, 0.0), ro, 18});
-    TrajectoryIntegrator fl(*flow, particle(1.0, R), tight(1e-9));
+    FlightSolverSpec sol = tight(1e-9);
+    sol.near = near;
+    TrajectoryIntegrator fl(*flow, particle(1.0, R), sol);
     fl.set_obstacles(&deposit);
     auto start = [&](double y, double z) {
         FlightState s = inlet_state(*flow, kU * y);
@@ -245,12 +250,15 @@ TEST(Flight, DepositedParticlesAreHitAndGrazed) {
     // without obstacles the same flight passes
     fl.set_obstacles(nullptr);
     EXPECT_EQ(fl.fly(start(3.0 * a, 0.2 * a)).end, FlightEnd::outlet);
+  }
 }
 
 // A crowded deposit (many more spheres within reach than the flight watches at once): in uniform
 // flow the particle flies on a straight line, so its first contact is the first ray-sphere
 // intersection, found here by brute force over all spheres.
 TEST(Flight, CrowdedDepositsGiveTheFirstContactOnTheLine) {
+  for (const auto near : {FlightSolverSpec::Near::dop853, FlightSolverSpec::Near::cvode}) {
+    SCOPED_TRACE(to_string(near));
     const auto flow = make_flow_field(flow_of(FlowModel::uniform), kFiber);
     const double a = 0.5 * kFiber, R = 0.1, rp = R * a, ro = 0.15 * a;
     ObstacleList deposit;
@@ -262,7 +270,9 @@ TEST(Flight, CrowdedDepositsGiveTheFirstContactOnTheLine) {
         for (const auto& o : deposit.spheres) free = free && (o.center - c).norm() > 2.0 * ro;
         if (free) deposit.spheres.push_back({c, ro, std::int64_t(deposit.spheres.size())});
     }
-    TrajectoryIntegrator fl(*flow, particle(1.0, R), tight(1e-9));
+    FlightSolverSpec sol = tight(1e-9);
+    sol.near = near;
+    TrajectoryIntegrator fl(*flow, particle(1.0, R), sol);
     fl.set_obstacles(&deposit);
     int hits = 0, crowded = 0;
     for (int k = 0; k < 40; ++k) {
@@ -294,6 +304,45 @@ TEST(Flight, CrowdedDepositsGiveTheFirstContactOnTheLine) {
     }
     EXPECT_GT(hits, 20);
     EXPECT_GT(crowded, 10);  // the lines pass several spheres at once
+  }
+}
+
+// A deposit resting on the fiber's front: a straight line (uniform flow) through it meets it
+// before the fiber behind it, even where one step ends inside the fiber and beyond the sphere
+// (the sphere's root function positive again at the step's end).
+TEST(Flight, ADepositOnTheFiberIsMetBeforeTheFiberBehindIt) {
+  for (const auto near : {FlightSolverSpec::Near::dop853, FlightSolverSpec::Near::cvode}) {
+    SCOPED_TRACE(to_string(near));
+    const auto flow = make_flow_field(flow_of(FlowModel::uniform), kFiber);
+    const double a = 0.5 * kFiber, R = 0.03, rp = R * a, ro = 0.03 * a;  // (small: one step spans both)
+    ObstacleList deposit;
+    const Eigen::Vector3d c(-(a + ro) * std::cos(0.2), (a + ro) * std::sin(0.2), 0.0);  // touching the fiber
+    deposit.spheres.push_back({c, ro, 3});
+    // (one far off the lines, behind the fiber: the deposit's reach, so the steps within it are long)
+    deposit.spheres.push_back({Eigen::Vector3d(2.0 * a, -4.0 * a, 0.0), ro, 4});
+    FlightSolverSpec sol = tight(1e-8);
+    sol.near = near;
+    TrajectoryIntegrator fl(*flow, particle(1.0, R), sol);
+    fl.set_obstacles(&deposit);
+    int hits = 0;
+    for (int k = 0; k < 21; ++k) {
+        const double y = c.y() + (rp + ro) * (-1.0 + k / 10.0) * 0.99;
+        const double b2 = std::pow(y - c.y(), 2);
+        const double x_sphere = c.x() - std::sqrt(std::pow(rp + ro, 2) - b2);
+        const double x_fiber = std::abs(y) < a + rp ? -std::sqrt(std::pow(a + rp, 2) - y * y) : 1e300;
+        const FlightResult r = fl.fly(inlet_state(*flow, kU * y));
+        if (x_sphere < x_fiber) {
+            ++hits;
+            ASSERT_EQ(r.end, FlightEnd::deposit_contact) << "y " << y / a << " a_f";
+            EXPECT_NEAR((r.state.position - c).norm(), rp + ro, 1e-9 * a) << "y " << y / a << " a_f";
+            EXPECT_NEAR(r.state.position.x(), x_sphere, 1e-6 * a) << "y " << y / a << " a_f";  // (grazes: sensitive)
+        } else {
+            ASSERT_EQ(r.end, FlightEnd::fiber_contact) << "y " << y / a << " a_f";
+            EXPECT_NEAR(r.state.position.x(), x_fiber, 1e-6 * a) << "y " << y / a << " a_f";
+        }
+    }
+    EXPECT_GE(hits, 15);
+  }
 }
 
 // A flight that starts touching (or just inside) a body and moves into it -- a rebound into the
@@ -393,6 +442,7 @@ TEST(Flight, ApproachByDop853AgreesWithCvodeFromTheInlet) {
     const auto kuw = make_flow_field(flow_of(model), kFiber);
     const double a = 0.5 * kFiber, R = 0.1;
     FlightSolverSpec rk = tight(1e-10), cv = tight(1e-10);
+    rk.near = cv.near = FlightSolverSpec::Near::cvode;  // (DOP853 within reach: NearByDop853...)
     cv.approach = FlightSolverSpec::Approach::cvode;
     TrajectoryIntegrator with(*kuw, particle(1.0, R), rk), without(*kuw, particle(1.0, R), cv);
     EXPECT_STREQ(with.approach_method(), "dop853");
@@ -437,7 +487,7 @@ TEST(Flight, ApproachLeavesAnOpenFieldsBoxWhereCvodeDoes) {
     const auto uni = make_flow_field(flow_of(FlowModel::uniform), kFiber);
     const double a = 0.5 * kFiber;
     FlightSolverSpec cv = tight(1e-10);
-    cv.approach = FlightSolverSpec::Approach::cvode;
+    cv.approach = FlightSolverSpec::Approach::cvode, cv.near = FlightSolverSpec::Near::cvode;
     const ParticleInFlow p = particle(1.0, 0.1, Eigen::Vector3d(0.0, 2.0, 0.0));  // g a_f / U0^2 = 2 across the flow
     TrajectoryIntegrator with(*uni, p, tight(1e-10)), without(*uni, p, cv);
     const FlightState start = inlet_state(*uni, 5.0 * kU * a);
@@ -460,7 +510,7 @@ TEST(Flight, ApproachEndsBeforeTheReachOfTheDeposit) {
     const double a = 0.5 * kFiber, R = 0.1;
     const FlightState start = inlet_state(*kuw, 0.5 * kU * a);
     FlightSolverSpec cv = tight(1e-10);
-    cv.approach = FlightSolverSpec::Approach::cvode;
+    cv.approach = FlightSolverSpec::Approach::cvode, cv.near = FlightSolverSpec::Near::cvode;
     TrajectoryIntegrator with(*kuw, particle(1.0, R), tight(1e-10)), without(*kuw, particle(1.0, R), cv);
     std::vector<FlightState> path;
     without.fly(start, &path);
@@ -484,6 +534,78 @@ TEST(Flight, ApproachEndsBeforeTheReachOfTheDeposit) {
     EXPECT_EQ(with.fly(start).approach_steps, 0);
 }
 
+// Within the bodies' reach DOP853 (solver.flight.near) checks CVODE's root functions at its
+// steps' ends and locates them on its dense output: the same ends, contact points, times and
+// speeds as CVODE's root-finding, for trajectories grazing the limiting ones, for flights that
+// start at the contact distance moving out (rebounds: the flow brings them back or carries them
+// off), and the same phi. Stiff flights keep CVODE's BDF.
+TEST(Flight, NearByDop853AgreesWithCvodesRootFinding) {
+  for (const FlowModel model : {FlowModel::kuwabara, FlowModel::potential}) {
+    SCOPED_TRACE(to_string(model));
+    const auto flow = make_flow_field(flow_of(model), kFiber);
+    const double a = 0.5 * kFiber, R = 0.1;
+    FlightSolverSpec rk = tight(1e-10), cv = tight(1e-10);
+    rk.near = FlightSolverSpec::Near::dop853, cv.near = FlightSolverSpec::Near::cvode;
+    TrajectoryIntegrator with(*flow, particle(1.0, R), rk), without(*flow, particle(1.0, R), cv);
+    FlightSolverSpec ref_spec = tight(1e-13);
+    ref_spec.near = FlightSolverSpec::Near::cvode, ref_spec.approach = FlightSolverSpec::Approach::cvode;
+    TrajectoryIntegrator reference(*flow, particle(1.0, R), ref_spec);
+    EXPECT_STREQ(with.near_method(), "dop853");
+    EXPECT_STREQ(without.near_method(), "cvode");
+    const LimitingTrajectories lim = limiting_trajectories(without, *flow, 1e-11);
+    ASSERT_TRUE(lim.any_hit);
+    std::vector<FlightState> starts;
+    for (const double y : {0.0, 0.3, -0.5, 2.0}) starts.push_back(inlet_state(*flow, y * kU * a));
+    for (const double psi : {lim.psi_upper, lim.psi_lower})
+        for (const double f : {1.0 - 1e-6, 1.0 + 1e-6}) starts.push_back(inlet_state(*flow, psi * f));
+    for (const double theta : {0.0, 0.5, 1.2, 2.5})  // at the contact distance, moving out
+        for (const double out : {1e-6, 0.02, 0.3}) {  // (1e-6: out and back within the first step)
+            const Eigen::Vector2d n(-std::cos(theta), std::sin(theta)), t(n.y(), -n.x());
+            FlightState s;
+            s.position.head<2>() = (1.0 + R) * a * n;
+            s.velocity.head<2>() = out * kU * n + 0.1 * kU * t;
+            s.time = 1e-5;
+            starts.push_back(s);
+        }
+    int hits = 0, misses = 0;
+    long steps_rk = 0, steps_cv = 0;
+    for (std::size_t k = 0; k < starts.size(); ++k) {
+        const FlightResult p = with.fly(starts[k]), q = without.fly(starts[k]);
+        ASSERT_EQ(p.end, q.end) << "start " << k;
+        steps_rk += p.steps, steps_cv += q.steps;
+        if (p.end != FlightEnd::fiber_contact) {
+            ++misses;
+            EXPECT_EQ(p.left_downstream, q.left_downstream) << "start " << k;  // (where, depends on the steps)
+            continue;
+        }
+        ++hits;
+        // the contact against a reference (CVODE from the inlet at rtol 1e-13): DOP853's error is
+        // no larger than CVODE's (near the limiting trajectories both grow with the sensitivity)
+        const FlightResult ref = reference.fly(starts[k]);
+        ASSERT_EQ(ref.end, FlightEnd::fiber_contact) << "start " << k;
+        const double err_rk = (p.state.position - ref.state.position).norm();
+        const double err_cv = (q.state.position - ref.state.position).norm();
+        EXPECT_LT(err_rk, 3.0 * err_cv + 1e-11 * a) << "start " << k;
+        EXPECT_LT(err_rk, 1e-7 * a) << "start " << k;
+        EXPECT_LT(std::abs(p.state.time - ref.state.time), 3.0 * std::abs(q.state.time - ref.state.time) + 1e-11 * ref.state.time)
+            << "start " << k;
+        EXPECT_NEAR(p.state.position.head<2>().norm(), (1.0 + R) * a, 1e-12 * a) << "start " << k;  // on the contact circle
+        EXPECT_NEAR(p.normal_speed, ref.normal_speed, 1e-7 * kU) << "start " << k;
+        EXPECT_EQ(p.grazing, q.grazing) << "start " << k;
+    }
+    EXPECT_GE(hits, 4);
+    EXPECT_GE(misses, 4);
+    EXPECT_LT(steps_rk, steps_cv);  // no restart at order 1
+    const LimitingTrajectories lim_rk = limiting_trajectories(with, *flow, 1e-11);
+    EXPECT_NEAR(lim_rk.phi, lim.phi, 1e-9);
+  }
+  // stiff (St_a < 0.05): CVODE's BDF within reach too
+  const auto flow = make_flow_field(flow_of(FlowModel::kuwabara), kFiber);
+  FlightSolverSpec rk = tight(1e-8);
+  rk.near = FlightSolverSpec::Near::dop853;
+  EXPECT_STREQ(TrajectoryIntegrator(*flow, particle(0.01, 0.1), rk).near_method(), "cvode");
+}
+
 TEST(Flight, ContactsAreHandedToTheImpactEngine) {
     Scene sc;
     sc.source = "test";
@@ -498,7 +620,9 @@ TEST(Flight, ContactsAreHandedToTheImpactEngine) {
     const FlightResult plain = fl.fly(start);
     ASSERT_EQ(plain.end, FlightEnd::fiber_contact);
 
-    // adhesion-free with a dashpot: rebounds with e = 0.5 along the normal
+    // adhesion-free with a dashpot: rebounds with e = 0.5 along the normal (ever shorter
+    // excursions from the contact distance: DOP853's first step within reach holds the whole of
+    // the late ones, which must not let the particle into the fiber)
     Scene hertz = sc;
     hertz.particle.material.surface_energy = 0.0;
     hertz.target.material.surface_energy = 0.0;

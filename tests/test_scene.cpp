@@ -599,6 +599,7 @@ TEST(SceneFlight, GoodFlightFileParsesEveryKey) {
     EXPECT_DOUBLE_EQ(s.solver.flight.atol, 1e-9);
     EXPECT_EQ(s.solver.flight.max_steps, 20000);
     EXPECT_EQ(s.solver.flight.approach, FlightSolverSpec::Approach::cvode);
+    EXPECT_EQ(s.solver.flight.near, FlightSolverSpec::Near::cvode);
     // the contact tables still apply
     EXPECT_EQ(s.contact.normal, NormalModel::hertz);
     EXPECT_DOUBLE_EQ(s.solver.contact.rtol, 1e-9);
@@ -643,6 +644,17 @@ TEST(SceneFlight, DefaultsOfFlightKeys) {
     EXPECT_EQ(s.solver.flight.approach, FlightSolverSpec::Approach::dop853);
     EXPECT_STREQ(to_string(s.solver.flight.approach), "dop853");
     EXPECT_THROW(parse(kFiber + "[flow]\n[solver.flight]\napproach = \"rk4\"\n"), InputError);
+    EXPECT_EQ(s.solver.flight.near, FlightSolverSpec::Near::dop853);
+    EXPECT_STREQ(to_string(s.solver.flight.near), "dop853");
+    EXPECT_STREQ(to_string(FlightSolverSpec::Near::cvode), "cvode");
+    try {
+        parse(kFiber + "[flow]\n[solver.flight]\nnear = \"rk45\"\n");
+        ADD_FAILURE() << "no error for near = rk45";
+    } catch (const InputError& e) {
+        // the message names the key and the allowed values
+        EXPECT_NE(std::string(e.what()).find("solver.flight.near"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("dop853"), std::string::npos) << e.what();
+    }
 }
 
 TEST(SceneFlight, FiberWithoutFlowIsAllowed) {

@@ -111,6 +111,7 @@ constexpr std::string_view kKeys[] = {
     "solver.flight.max_steps",
     "solver.flight.step_change_threshold",
     "solver.flight.approach",
+    "solver.flight.near",
 };
 
 // Enumerated string values; the same tables give to_string().
@@ -135,6 +136,8 @@ constexpr Choice<ContactMethod> kContactMethods[] = {{"auto", ContactMethod::aut
                                                      {"cvode_bdf", ContactMethod::cvode_bdf}};
 constexpr Choice<FlightSolverSpec::Approach> kFlightApproaches[] = {{"dop853", FlightSolverSpec::Approach::dop853},
                                                                   {"cvode", FlightSolverSpec::Approach::cvode}};
+constexpr Choice<FlightSolverSpec::Near> kFlightNear[] = {{"cvode", FlightSolverSpec::Near::cvode},
+                                                          {"dop853", FlightSolverSpec::Near::dop853}};
 constexpr Choice<ImpactMode> kImpactModes[] = {
     {"integrate", ImpactMode::integrate}, {"map", ImpactMode::map}, {"auto", ImpactMode::automatic}};
 constexpr Choice<FirstContactLoss::Kind> kLossKinds[] = {
@@ -822,6 +825,7 @@ Scene build_scene(const SceneReader& r, std::string source,
     sf.step_change_threshold =
         r.number("solver.flight.step_change_threshold", kStepChangeThreshold, sf.step_change_threshold);
     sf.approach = r.choice("solver.flight.approach", kFlightApproaches, sf.approach);
+    sf.near = r.choice("solver.flight.near", kFlightNear, sf.near);
     return s;
 }
 
@@ -869,6 +873,7 @@ const char* to_string(FiberRadiusRule v) { return name_of<FiberRadiusRule>(kFibe
 const char* to_string(ContactMethod v) { return name_of<ContactMethod>(kContactMethods, v); }
 const char* to_string(ImpactMode v) { return name_of<ImpactMode>(kImpactModes, v); }
 const char* to_string(FlightSolverSpec::Approach v) { return name_of<FlightSolverSpec::Approach>(kFlightApproaches, v); }
+const char* to_string(FlightSolverSpec::Near v) { return name_of<FlightSolverSpec::Near>(kFlightNear, v); }
 const char* to_string(TwistingLimit v) { return name_of<TwistingLimit>(kTwistingLimits, v); }
 const char* to_string(CaptureRule v) { return name_of<CaptureRule>(kCaptureRules, v); }
 const char* to_string(FlowModel v) { return name_of<FlowModel>(kFlowModels, v); }

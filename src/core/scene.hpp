@@ -166,6 +166,10 @@ struct FlightSolverSpec {
     // The approach, beyond the reach of every body: flown by DOP853 (no root to
     // watch there, and no multistep start-up at order 1 from the inlet), or by CVODE throughout.
     enum class Approach { dop853, cvode } approach = Approach::dop853;
+    // Within the bodies' reach, where contacts are watched: CVODE and its root-finding, or
+    // DOP853 with the same root functions checked at its steps' ends and located on its dense
+    // output (no restart at order 1 after each rebound). Stiff flights (BDF) always use CVODE.
+    enum class Near { cvode, dop853 } near = Near::dop853;
 };
 
 struct SolverSpec {
@@ -201,6 +205,7 @@ const char* to_string(RuptureRule);
 const char* to_string(FiberRadiusRule);
 const char* to_string(ContactMethod);
 const char* to_string(FlightSolverSpec::Approach);
+const char* to_string(FlightSolverSpec::Near);
 const char* to_string(FlowModel);
 const char* to_string(DragLaw);
 const char* to_string(StokesLength);

@@ -355,6 +355,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     res.window = sh.window;
     res.flight_method = flights[0]->method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams";
     res.flight_approach = flights[0]->approach_method();
+    res.flight_near = flights[0]->near_method();
     res.adhesion_parameter = sh.fiber_setup.surface_energy /
                              (scene.particle.density * scene.flow->velocity * scene.flow->velocity * sh.particle.radius);
     res.deposit = std::make_unique<Deposit>(sh.fiber.radius, sh.length, sh.particle.radius);

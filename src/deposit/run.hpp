@@ -88,7 +88,7 @@ struct RunTimings {
     double deposit_queries = 0.0;
     std::int64_t recomputed = 0;   // particles re-flown because a batch neighbour's deposit was near their path
     std::int64_t full_model_steps = 0, reduced_model_steps = 0;  // of the impact engine, over all impacts
-    std::int64_t flights = 0, flight_steps = 0;  // flight segments (inlet or rebound to contact or exit), CVODE steps
+    std::int64_t flights = 0, flight_steps = 0;  // flight segments (inlet or rebound to contact or exit), steps within reach
     std::int64_t flight_approach_steps = 0;      // DOP853 steps of the approaches beyond the bodies' reach
 };
 
@@ -113,6 +113,7 @@ struct RunResult {
     bool inlet_reached = false;           // the run stopped because the deposit grew out to the inlet
     std::string flight_method;            // "cvode_adams" | "cvode_bdf"
     std::string flight_approach;          // "dop853" | "cvode" (solver.flight.approach; cvode for stiff flights)
+    std::string flight_near;              // "dop853" | "cvode" within the bodies' reach (solver.flight.near; likewise)
 };
 
 // Whether an impulse (N s) on a held deposit of this mass would pull it off its holder: the part

@@ -224,6 +224,200 @@ struct ApproachRhs {
     }
 };
 
+// The integrator within the bodies' reach, where contacts are watched: CVODE with its root
+// functions, or DOP853 (solver.flight.near) with the same root functions and directions checked
+// at each step's end and located on its dense output by the Illinois method, to CVODE's time
+// tolerance 100 u (|t| + |h|); as CVODE, it returns the first time on the far side of the root.
+// DOP853 starts at full order where CVODE restarts at order 1 with a short step after every
+// rebound (about 15 steps before it reaches full order and step).
+class NearIntegrator {
+public:
+    struct Step {
+        sundials::Status status = sundials::Status::reached;
+        std::array<int, 4> roots{};  // as sundials::Result::roots
+        bool root_found() const { return status == sundials::Status::root_found; }
+    };
+
+    NearIntegrator(FlightSystem& sys, sundials::Cvode& cv, bool rk, std::int64_t max_steps)
+        : sys_(sys), cv_(cv), rk_(rk), ode_(ApproachRhs{&sys}, numerics::Dopri5Settings{sys.rtol, sys.atol, max_steps, 0.0}) {}
+
+    bool explicit_rk() const { return rk_; }
+    // (Re)starts at (t, y); `step` is DOP853's first step (<= 0: estimated).
+    void start(double t, std::span<const double> y, double step = 0.0) {
+        if (!rk_) return cv_.reinit(t, y);
+        ApproachState y0 = ApproachState::Zero();
+        std::copy(y.begin(), y.end(), y0.data());
+        set_weights(y0);
+        ode_.restart(t, y0, step);
+        sys_.roots(t, y0.data(), g_prev_.data());
+        ++root_evals_;
+        t_ = t, y_ = y0;
+    }
+    // One step towards t_stop (never past it): ends at a root, at t_stop, or after one step.
+    Step step(double t_stop) {
+        if (!rk_) {
+            const sundials::Result res = cv_.step(1e300);
+            Step out;
+            out.status = res.status;
+            if (res.root_found()) std::copy(res.roots.begin(), res.roots.end(), out.roots.begin());
+            return out;
+        }
+        set_weights(y_);
+        ode_.set_max_step(t_stop - ode_.s());
+        const numerics::StepStatus st = ode_.step();
+        if (st != numerics::StepStatus::ok)
+            throw NumericalError(fmt::format(
+                "flight: the explicit integrator (DOP853, solver.flight.near) failed ({}) at t = {:.6g} s; gap to the "
+                "fiber {:.6g} m, angle from the upstream axis {:.6g} rad, radial speed {:.6g} m/s",
+                st == numerics::StepStatus::too_many_steps ? "more than solver.flight.max_steps steps"
+                : st == numerics::StepStatus::step_underflow ? "step size underflow"
+                                                             : "non-finite state",
+                ode_.s() * sys_.a / sys_.U, ode_.y()[0] * sys_.a, ode_.y()[1], ode_.y()[2] * sys_.U));
+        const double ta = ode_.s_prev(), tb = ode_.s();
+        std::array<double, 4> g{};
+        sys_.roots(tb, ode_.y().data(), g.data());
+        ++root_evals_;
+        Step out;
+        t_ = tb, y_ = ode_.y();
+        // The earliest root with a sign change over [ta, t_end]; then the other roots at that
+        // time: one that changed sign before it (a body entered and, at tb, left again: the fiber
+        // behind a deposit) comes first, so search again up to there.
+        double t_root = std::numeric_limits<double>::infinity(), t_end = tb;
+        int which = -1;
+        std::array<double, 4> g_end = g, g_root{};
+        ApproachState y_root;
+        const std::size_t nr = sys_.root_count();
+        for (int pass = 0; pass < 8; ++pass) {
+            int first = -1;
+            double t_first = std::numeric_limits<double>::infinity();
+            for (std::size_t i = 0; i < nr; ++i) {
+                double tr;
+                if (direction(i) < 0 && g_prev_[i] <= 0.0 && g_end[i] < 0.0) {
+                    // Started at the contact distance moving out (a rebound) and ended inside:
+                    // the whole excursion fitted in this first step (CVODE's short first step
+                    // sees it; DOP853's need not). The contact is where it comes back.
+                    tr = excursion_end(i, ta, t_end, g_end[i]);
+                } else if (crossed(i, g_prev_[i], g_end[i])) {
+                    tr = locate(i, ta, t_end, g_prev_[i], g_end[i]);
+                } else {
+                    continue;
+                }
+                if (tr < t_first) t_first = tr, first = int(i);
+            }
+            if (first < 0) break;
+            t_root = t_first, which = first;
+            ode_.dense_state(t_root, y_root);
+            sys_.roots(t_root, y_root.data(), g_root.data());
+            ++root_evals_;
+            bool earlier = false;
+            for (std::size_t j = 0; j < nr; ++j)
+                earlier = earlier || (int(j) != which && !crossed(j, g_prev_[j], g_end[j]) && crossed(j, g_prev_[j], g_root[j]));
+            if (!earlier) break;
+            t_end = t_root, g_end = g_root;
+        }
+        g_prev_ = g;
+        if (which >= 0) {
+            out.status = sundials::Status::root_found;
+            out.roots[std::size_t(which)] = direction(std::size_t(which));
+            t_ = t_root, y_ = y_root;
+        } else if (tb >= t_stop) {
+            out.status = sundials::Status::stop_time_reached;
+        }
+        return out;
+    }
+    double t() const { return rk_ ? t_ : cv_.t(); }
+    std::span<const double> state() const {
+        return rk_ ? std::span<const double>(y_.data(), sys_.n) : cv_.state();
+    }
+    // The state at t within the last step (CVODE's interpolant or DOP853's dense output).
+    void interpolate(double t, double* out) {
+        if (!rk_) return cv_.dky(t, 0, std::span<double>(out, sys_.n));
+        ApproachState yy;
+        ode_.dense_state(t, yy);
+        std::copy(yy.data(), yy.data() + sys_.n, out);
+    }
+    double next_step() const { return rk_ ? ode_.next_step() : cv_.next_step(); }
+    // The root functions changed at the step's end (a new obstacle query): their values there
+    // start the next step's sign test (CVODE keeps the old ones: both positive, no contact).
+    void roots_changed() {
+        if (!rk_) return;
+        sys_.roots(t_, y_.data(), g_prev_.data());
+        ++root_evals_;
+    }
+    sundials::Stats stats() const {
+        if (!rk_) return cv_.stats();
+        sundials::Stats st;
+        st.steps = long(ode_.stats().steps), st.rhs_evals = long(ode_.stats().rhs_evals), st.root_evals = root_evals_;
+        return st;
+    }
+
+private:
+    // CVODE's directions (Impl::setup_roots): the contacts downward, the exits upward
+    int direction(std::size_t i) const {
+        return i == 0 || (sys_.obstacles && i == sys_.obstacle_root()) ? -1 : +1;
+    }
+    bool crossed(std::size_t i, double from, double to) const {
+        return direction(i) < 0 ? (from > 0.0 && to <= 0.0) : (from < 0.0 && to >= 0.0);
+    }
+    double locate(std::size_t i, double ta, double tb, double fa, double fb) {
+        numerics::IllinoisBracket b{ta, tb, fa, fb};
+        const double tol = 100.0 * std::numeric_limits<double>::epsilon() * (std::abs(tb) + (tb - ta));
+        std::array<double, 4> g{};
+        ApproachState yy;
+        while (b.hi - b.lo > tol) {
+            const double tm = b.next();
+            ode_.dense_state(tm, yy);
+            sys_.roots(tm, yy.data(), g.data());
+            ++root_evals_;
+            if ((g[i] < 0.0) == (fa < 0.0) && g[i] != 0.0) b.to_lo(tm, g[i]);
+            else b.to_hi(tm, g[i]);
+        }
+        return b.hi;
+    }
+    // Root i went from <= 0 at ta (the contact distance) to < 0 at tb through an excursion out:
+    // golden-section search of the dense output for a point outside (g unimodal over one step),
+    // then the crossing back from there. None found: the particle never got out, contact at ta.
+    double excursion_end(std::size_t i, double ta, double tb, double fb) {
+        std::array<double, 4> g{};
+        ApproachState yy;
+        auto value = [&](double t) {
+            ode_.dense_state(t, yy);
+            sys_.roots(t, yy.data(), g.data());
+            ++root_evals_;
+            return g[i];
+        };
+        constexpr double kInv = 0.6180339887498949;  // (sqrt 5 - 1) / 2
+        double lo = ta, hi = tb, x1 = hi - kInv * (hi - lo), x2 = lo + kInv * (hi - lo);
+        double f1 = value(x1), f2 = value(x2);
+        for (int k = 0; k < 80 && f1 <= 0.0 && f2 <= 0.0; ++k) {
+            if (f1 > f2) hi = x2, x2 = x1, f2 = f1, x1 = hi - kInv * (hi - lo), f1 = value(x1);
+            else lo = x1, x1 = x2, f1 = f2, x2 = lo + kInv * (hi - lo), f2 = value(x2);
+        }
+        if (f1 <= 0.0 && f2 <= 0.0) return ta;
+        const double t_out = f2 > 0.0 ? x2 : x1;  // (the later one: the crossing back follows it)
+        return locate(i, t_out, tb, f2 > 0.0 ? f2 : f1, fb);
+    }
+    // The flight's error weights (FlightSystem::error_weights) at the step's start, as CVODE's:
+    // relative on the gap (floor 1e-3 R), the radial speed against the gap (at most a_f).
+    void set_weights(const ApproachState& y) {
+        const double floor = sys_.R > 0.0 ? 1e-3 * sys_.R : 1e-250;
+        const double gap = std::max(std::abs(y[0]), floor);
+        ApproachState scale = ApproachState::Ones();
+        scale[0] = floor * sys_.rtol / sys_.atol;
+        scale[2] = std::min(gap, 1.0) * sys_.rtol / sys_.atol;
+        ode_.set_atol_scale(scale);
+    }
+
+    FlightSystem& sys_;
+    sundials::Cvode& cv_;
+    bool rk_;
+    numerics::Dop853<6, ApproachRhs> ode_;
+    std::array<double, 4> g_prev_{};
+    double t_ = 0.0;
+    ApproachState y_ = ApproachState::Zero();
+    long root_evals_ = 0;
+};
+
 }  // namespace
 
 struct TrajectoryIntegrator::Impl {
@@ -240,6 +434,7 @@ struct TrajectoryIntegrator::Impl {
     double downstream_from = std::numeric_limits<double>::infinity();
     double behind_all_bodies(double& cached) const;
     bool approach_rk = true;  // fly the approach to the bodies' reach by DOP853
+    bool near_rk = false;     // and within it too (solver.flight.near)
     // DOP853 from (t, y) until the gap falls to hand_over (true: t and y moved there) or the
     // flight ends first (false: r holds its end), out of the domain, behind every body or at t_stop.
     bool fly_approach(double& t, std::array<double, 6>& y, double hand_over, double t_stop, FlightResult& r,
@@ -309,6 +504,7 @@ TrajectoryIntegrator::TrajectoryIntegrator(const FlowField& flow, const Particle
         impl_->downstream_from = rho_min;
     // (not for stiff flights, St_a < 0.05: an explicit method would crawl at its stability limit)
     impl_->approach_rk = solver.approach == FlightSolverSpec::Approach::dop853 && impl_->method == sundials::Method::adams;
+    impl_->near_rk = solver.near == FlightSolverSpec::Near::dop853 && impl_->method == sundials::Method::adams;
 }
 
 TrajectoryIntegrator::~TrajectoryIntegrator() = default;
@@ -318,6 +514,8 @@ sundials::Method TrajectoryIntegrator::method() const { return impl_->method; }
 const char* TrajectoryIntegrator::approach_method() const {
     return impl_->approach_rk ? "dop853" : "cvode";
 }
+
+const char* TrajectoryIntegrator::near_method() const { return impl_->near_rk ? "dop853" : "cvode"; }
 
 // x / a_f beyond which no body can be touched (the fiber's and the deposit's downstream extent
 // plus R); asked of the index once per flight, when first needed.
@@ -421,9 +619,8 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         if (y0[0] > hand_over && !m.fly_approach(t_prev, y0, hand_over, t_stop, r, to_state, left_behind)) return r;
     }
     std::array<double, 6> y_prev = y0;
-    cv.set_max_step(0.0);
-    cv.set_stop_time(t_stop);
-    cv.reinit(t_prev, std::span<const double>(y0.data(), s.n));
+    NearIntegrator near(s, cv, !path && m.near_rk, m.sol.max_steps);
+    if (!near.explicit_rk()) cv.set_max_step(0.0), cv.set_stop_time(t_stop);
     // the contact's outward normal and approach speed, at the normalised state y
     auto fiber_contact_at = [&](const double* y) {
         r.normal = Eigen::Vector3d(-std::cos(y[1]), std::sin(y[1]), 0.0);
@@ -468,6 +665,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         s.query_point = X;
     };
     if (m.index) refresh(y0.data(), 0.0);
+    near.start(t_prev, std::span<const double>(y0.data(), s.n));
     // Starting in contact and moving in (a rebound that leaves the particle touching another
     // body, e.g. in the crevice between two deposits): that contact comes at once. Its root
     // function starts at or below zero, so integrating on would let the particle into the body.
@@ -508,13 +706,13 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
                                    : 1e-7 * (tb - ta);
         while (b.hi - b.lo > tol) {
             const double tm = b.next();
-            cv.dky(tm, 0, std::span<double>(m.y_work.data(), s.n));
+            near.interpolate(tm, m.y_work.data());
             const double fm = f(m.y_work.data());
             // (an exact zero counts on fb's side)
             if ((fm < 0.0) == (fa < 0.0) && fm != 0.0) b.to_lo(tm, fm);
             else b.to_hi(tm, fm);
         }
-        cv.dky(b.hi, 0, std::span<double>(m.y_work.data(), s.n));
+        near.interpolate(b.hi, m.y_work.data());
         return b.hi;
     };
     for (;;) {
@@ -522,29 +720,29 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             throw NumericalError(fmt::format(
                 "flight: more than solver.flight.max_steps = {} steps at t = {:.6g} s; gap to the fiber {:.6g} m, "
                 "angle from the upstream axis {:.6g} rad, radial speed {:.6g} m/s",
-                impl_->sol.max_steps, cv.t() * T, cv.state()[0] * a, cv.state()[1], cv.state()[2] * U));
-        sundials::Result res;
+                impl_->sol.max_steps, near.t() * T, near.state()[0] * a, near.state()[1], near.state()[2] * U));
+        NearIntegrator::Step res;
         try {
-            res = cv.step(1e300);
+            res = near.step(t_stop);
         } catch (const sundials::CvodeError& e) {
             // CVODE refuses to go on when a root function stays exactly zero just after a root it
             // returned ("root found at and very near t", CV_ILL_INPUT): e.g. an obstacle's
             // contact met at a tangent. A re-initialisation at the same state restarts the root
             // bookkeeping (roots zero at the start are inactive); twice at most.
-            if (e.flag_name() != "CV_ILL_INPUT" || ++root_restarts > 2) throw;
+            if (e.flag_name() != "CV_ILL_INPUT" || ++root_restarts > 2) throw;  // (CVODE only)
             const auto yy = cv.state();
             std::vector<double> here(yy.begin(), yy.end());
             cv.reinit(cv.t(), std::span<const double>(here.data(), here.size()));
             continue;
         }
         ++steps;
-        const auto y = cv.state();
-        const double t = cv.t(), h = t - t_prev;
+        const auto y = near.state();
+        const double t = near.t(), h = t - t_prev;
         if (path) path->push_back(to_state(t, y));
         auto end_at = [&](FlightEnd end, double te, const double* ye) -> FlightResult& {
             r.end = end;
             r.state = to_state(te, std::span<const double>(ye, s.n));
-            const sundials::Stats st = cv.stats();
+            const sundials::Stats st = near.stats();
             r.steps = steps, r.rhs_evals = st.rhs_evals, r.root_evals = st.root_evals;
             if (end == FlightEnd::fiber_contact) fiber_contact_at(ye);
             return r;
@@ -562,8 +760,8 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
             const double L = path_bound(ca.V, Vb, h);
             if (0.5 * ((Xa - s.query_point).norm() + (Xb - s.query_point).norm() + L) > safe_range) {
                 // the step may have passed a sphere nobody watched: fly it again from a new query
-                cv.reinit(t_prev, std::span<const double>(y_prev.data(), s.n));
                 refresh(y_prev.data(), L);
+                near.start(t_prev, std::span<const double>(y_prev.data(), s.n), h);
                 continue;
             }
         }
@@ -631,8 +829,11 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         }
         if (s.obstacles) {
             // the next step: a new query if it could leave 0.8 of the safe range
-            const double next_path = 1.1 * Vb.norm() * cv.next_step();
-            if ((Xb - s.query_point).norm() + next_path > 0.8 * safe_range) refresh(y.data(), next_path);
+            const double next_path = 1.1 * Vb.norm() * near.next_step();
+            if ((Xb - s.query_point).norm() + next_path > 0.8 * safe_range) {
+                refresh(y.data(), next_path);
+                near.roots_changed();
+            }
         }
         t_prev = t;
         std::copy(y.begin(), y.end(), y_prev.begin());

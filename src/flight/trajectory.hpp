@@ -56,7 +56,7 @@ struct FlightResult {
     // (the flow's u_x >= 0 there); `state` is where it was then, not on the domain's edge
     bool left_downstream = false;
     sundials::Method method = sundials::Method::adams;
-    long steps = 0, rhs_evals = 0, root_evals = 0;  // CVODE's
+    long steps = 0, rhs_evals = 0, root_evals = 0;  // within the bodies' reach (CVODE's, or DOP853's: near_method)
     long approach_steps = 0;  // DOP853's, beyond the bodies' reach (solver.flight.approach)
 };
 
@@ -81,6 +81,10 @@ public:
     // "dop853" when the approach beyond the bodies' reach is flown by DOP853 (solver.flight.approach;
     // not for stiff flights, which CVODE's BDF flies), else "cvode".
     const char* approach_method() const;
+    // "dop853" when the flight within the bodies' reach is flown by DOP853 with its contact roots
+    // located on the dense output (solver.flight.near; not for stiff flights or recorded paths),
+    // else "cvode" (CVODE's root-finding).
+    const char* near_method() const;
     double max_time = 0.0;  // s; default 1e4 a_f / U0
     // Deposited particles to watch for (not owned; nullptr = none). With obstacles the flight is
     // integrated in 3-D; every sphere the index returns near the particle is watched by one root

@@ -201,6 +201,15 @@ public:
         return out;
     }
 
+    // The state at s within the last accepted step, from its dense output (7th order).
+    void dense_state(double s, Vec& y) {
+        prepare_dense();
+        const double th = h_prev_ != 0.0 ? (s - s_prev_) / h_prev_ : 1.0;
+        const double th1 = 1.0 - th;
+        y = r_[7];
+        for (int k = 6; k >= 0; --k) y = r_[k] + ((k % 2) == 1 ? th1 : th) * y;
+    }
+
 private:
     // The 12 stages from (y, f = k1) over h: k_[2..12], the weighted sum bk_ = sum b_i k_i and
     // the 8th-order solution y1.
