@@ -13,11 +13,13 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <utility>
 #include <vector>
 
 namespace fiberstick::app {
@@ -31,7 +33,7 @@ int bench_flight(const BenchOptions& opt) {
     s.flow->model = FlowModel::kuwabara;
     struct Row {
         double dp, rtol, median_us, phi, phi_error;
-        double steps;           // mean CVODE steps per flight
+        double steps;           // mean steps per flight within the bodies' reach (solver.flight.near)
         double approach_steps;  // mean DOP853 steps per flight (solver.flight.approach)
         std::string method;
     };
@@ -43,13 +45,19 @@ int bench_flight(const BenchOptions& opt) {
         FlightSolverSpec ref;
         ref.rtol = 1e-12, ref.atol = 1e-14;
         ref.approach = FlightSolverSpec::Approach::cvode;  // the reference: CVODE from the inlet
+        ref.near = FlightSolverSpec::Near::cvode;
         TrajectoryIntegrator ref_fl(*flow, p, ref);
         const double phi_ref = limiting_trajectories(ref_fl, *flow, 1e-10).phi;
-        for (const auto approach : {FlightSolverSpec::Approach::dop853, FlightSolverSpec::Approach::cvode})
+        // DOP853 throughout; DOP853 to the bodies' reach and CVODE within it; CVODE throughout
+        using Approach = FlightSolverSpec::Approach;
+        using Near = FlightSolverSpec::Near;
+        const std::array<std::pair<Approach, Near>, 3> configs = {
+            {{Approach::dop853, Near::dop853}, {Approach::dop853, Near::cvode}, {Approach::cvode, Near::cvode}}};
+        for (const auto& [approach, near] : configs)
         for (double rtol : {1e-4, 1e-6, 1e-8, 1e-10}) {
             FlightSolverSpec sol;
             sol.rtol = rtol, sol.atol = rtol * 1e-2;
-            sol.approach = approach;
+            sol.approach = approach, sol.near = near;
             TrajectoryIntegrator fl(*flow, p, sol);
             const double phi = limiting_trajectories(fl, *flow, std::max(1e-10, 0.01 * rtol)).phi;
             // seeds across the cell's upstream boundary: hits and misses
@@ -81,7 +89,9 @@ int bench_flight(const BenchOptions& opt) {
             }
             std::sort(times.begin(), times.end());
             const std::string cvode = fl.method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams";
-            const std::string method = std::string(fl.approach_method()) == "dop853" ? "dop853+" + cvode : cvode;
+            const std::string method = std::string(fl.near_method()) == "dop853"       ? std::string("dop853")
+                                       : std::string(fl.approach_method()) == "dop853" ? "dop853+" + cvode
+                                                                                       : cvode;
             rows.push_back({dp, rtol, times[times.size() / 2], phi, std::abs(phi - phi_ref), double(steps) / kSeeds,
                             double(approach_steps) / kSeeds, method});
             std::cerr << fmt::format("  d_p {:g} {} rtol {:g}: {:.3g} us\n", dp, method, rtol, times[times.size() / 2]);
@@ -105,10 +115,12 @@ int bench_flight(const BenchOptions& opt) {
     }
     std::cout << "fiberstick bench flight: Kuwabara cell (solidity 0.05), 20 um fiber, U0 = 1 m/s, rho_p = 1050;\n"
                  "per seed (41 across the cell) the fastest of 5 timings, the median over the seeds (the machine is shared:\n"
-                 "load from other jobs only adds time); steps per flight: mean over the seeds (CVODE's, and DOP853's on the\n"
-                 "approach beyond the bodies' reach, solver.flight.approach); phi error against CVODE from the inlet at rtol 1e-12.\n\n";
+                 "load from other jobs only adds time); steps per flight: mean over the seeds, within the bodies' reach\n"
+                 "(solver.flight.near: CVODE or DOP853) and on the approach beyond it (DOP853, solver.flight.approach);\n"
+                 "integrator: dop853 = DOP853 throughout, dop853+cvode_adams = DOP853 to the reach and CVODE within it;\n"
+                 "phi error against CVODE from the inlet at rtol 1e-12.\n\n";
     std::cout << fmt::format("{:>8} {:>8} {:>18} {:>18} {:>12} {:>15} {:>14} {:>12}\n", "d_p", "rtol", "integrator",
-                             "median µs/flight", "cvode steps", "approach steps", "phi", "phi error");
+                             "median µs/flight", "near steps", "approach steps", "phi", "phi error");
     for (const Row& r : rows)
         std::cout << fmt::format("{:>8.3g} {:>8.0e} {:>18} {:>18.4g} {:>12.1f} {:>15.1f} {:>14.9f} {:>12.2e}\n", r.dp, r.rtol,
                                  r.method, r.median_us, r.steps, r.approach_steps, r.phi, r.phi_error);

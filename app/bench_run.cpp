@@ -1,7 +1,8 @@
 // `fiberstick bench run`: the deposition run's speed on the built-in default scene, one thread:
 // particles per second per core and the CPU split between flight (with the deposit index
 // queries), impacts and deposit commits, for the accumulating run and for the clean fiber, at
-// three contact tolerances, with the run's statistics beside them (error against run time: the
+// three contact tolerances and with CVODE's root-finding within the bodies' reach
+// (solver.flight.near=cvode), with the run's statistics beside them (error against run time: the
 // change of eta and h against their 95 % intervals). The median of --repeat runs per row.
 #include "bench.hpp"
 
@@ -25,12 +26,13 @@ namespace {
 
 struct Row {
     std::string deposit;  // "accumulating" | "clean fiber"
+    std::string near;     // the flight's integrator within the bodies' reach (solver.flight.near)
     double contact_rtol = 0, flight_rtol = 0;
     double particles_per_second = 0;
     double best_particles_per_second = 0;  // the fastest of the repeats (other jobs' load only adds time)
     double flight_us = 0, queries_us = 0, impact_us = 0, deposit_us = 0;  // CPU per particle
     double flights_per_particle = 0, steps_per_flight = 0, impacts_per_particle = 0, steps_per_impact = 0;
-    double approach_steps_per_flight = 0;  // DOP853's beyond the bodies' reach (steps_per_flight: CVODE's)
+    double approach_steps_per_flight = 0;  // DOP853's beyond the bodies' reach (steps_per_flight: within it)
     deposit::Interval eta, h;
     std::int64_t injected = 0;
 };
@@ -45,6 +47,7 @@ Row measure(const std::string& label, const std::vector<std::string>& overrides,
         const double n = double(r.counts.injected);
         Row row;
         row.deposit = label;
+        row.near = r.flight_near;
         row.contact_rtol = scene.solver.contact.rtol, row.flight_rtol = scene.solver.flight.rtol;
         row.particles_per_second = n / t.total;
         row.flight_us = 1e6 * (t.flight - t.deposit_queries) / n, row.queries_us = 1e6 * t.deposit_queries / n;
@@ -70,12 +73,16 @@ int bench_run(const BenchOptions& opt, int repeat) {
     std::vector<Row> rows;
     for (const bool accumulate : {true, false}) {
         const std::string label = accumulate ? "accumulating" : "clean fiber";
-        for (const double rtol : {1e-6, 1e-8, 1e-10}) {
-            std::vector<std::string> set = {fmt::format("solver.contact.rtol={:g}", rtol)};
+        // three contact tolerances, then CVODE's root-finding within the bodies' reach at the default one
+        for (const double rtol : {1e-6, 1e-8, 1e-10, 0.0}) {
+            std::vector<std::string> set;
+            if (rtol > 0.0) set.push_back(fmt::format("solver.contact.rtol={:g}", rtol));
+            else set.push_back("solver.flight.near=cvode");
             if (!accumulate) set.push_back("deposit.accumulate=false");
             rows.push_back(measure(label, set, repeat));
-            std::cerr << fmt::format("  {} contact rtol {:g}: {:.0f} particles/s (fastest run {:.0f})\n", label, rtol,
-                                     rows.back().particles_per_second, rows.back().best_particles_per_second);
+            std::cerr << fmt::format("  {} contact rtol {:g}, flight near {}: {:.0f} particles/s (fastest run {:.0f})\n", label,
+                                     rows.back().contact_rtol, rows.back().near, rows.back().particles_per_second,
+                                     rows.back().best_particles_per_second);
         }
     }
     if (!opt.csv.empty()) {
@@ -83,13 +90,13 @@ int bench_run(const BenchOptions& opt, int repeat) {
         if (!out) throw InputError(fmt::format("bench run: cannot write --csv file '{}'", opt.csv));
         out << "deposit,contact_rtol,flight_rtol,particles_per_second,flight_us,queries_us,impact_us,deposit_us,"
                "flights_per_particle,steps_per_flight,impacts_per_particle,steps_per_impact,eta,eta_low,eta_high,h,h_low,h_high,"
-               "approach_steps_per_flight,best_particles_per_second\n";
+               "approach_steps_per_flight,best_particles_per_second,flight_near\n";
         for (const Row& r : rows)
-            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{:.6g}\n",
+            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{:.6g},{}\n",
                                r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.flight_us, r.queries_us,
                                r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight, r.impacts_per_particle,
                                r.steps_per_impact, r.eta.value, r.eta.low, r.eta.high, r.h.value, r.h.low, r.h.high,
-                               r.approach_steps_per_flight, r.best_particles_per_second);
+                               r.approach_steps_per_flight, r.best_particles_per_second, r.near);
     }
     if (opt.json) {
         nlohmann::json j = nlohmann::json::array();
@@ -97,6 +104,7 @@ int bench_run(const BenchOptions& opt, int repeat) {
             j.push_back({{"deposit", r.deposit},
                          {"contact_rtol", r.contact_rtol},
                          {"flight_rtol", r.flight_rtol},
+                         {"flight_near", r.near},
                          {"particles_per_second", r.particles_per_second},
                          {"best_particles_per_second", r.best_particles_per_second},
                          {"cpu_us_per_particle",
@@ -114,14 +122,16 @@ int bench_run(const BenchOptions& opt, int repeat) {
     std::cout << fmt::format(
         "fiberstick bench run: the built-in default scene ({} particles), one thread, median of {} runs per row (best: the\n"
         "fastest of them; the machine is shared and other jobs' load only adds time); CPU microseconds per injected\n"
-        "particle (flight without / with the deposit index queries, impacts, deposit commits).\n\n",
+        "particle (flight without / with the deposit index queries, impacts, deposit commits); near: the flight's\n"
+        "integrator within the bodies' reach (solver.flight.near), steps/fl its steps per flight, approach/fl DOP853's\n"
+        "beyond that reach.\n\n",
         rows.front().injected, repeat);
-    std::cout << fmt::format("{:>13} {:>8} {:>8} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>10} {:>9} {:>10}  {:<30} {}\n", "deposit",
-                             "contact", "flight", "particles/s", "best", "flight", "queries", "impacts", "deposit", "flights/p",
+    std::cout << fmt::format("{:>13} {:>8} {:>8} {:>7} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>10} {:>9} {:>10}  {:<30} {}\n", "deposit",
+                             "contact", "flight", "near", "particles/s", "best", "flight", "queries", "impacts", "deposit", "flights/p",
                              "steps/fl", "approach/fl", "impacts/p", "steps/imp", "eta [95%]", "h");
     for (const Row& r : rows)
-        std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>12.0f} {:>8.0f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
-                                 r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.best_particles_per_second, r.flight_us, r.queries_us,
+        std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>7} {:>12.0f} {:>8.0f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
+                                 r.deposit, r.contact_rtol, r.flight_rtol, r.near, r.particles_per_second, r.best_particles_per_second, r.flight_us, r.queries_us,
                                  r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight,
                                  r.approach_steps_per_flight, r.impacts_per_particle,
                                  r.steps_per_impact, fmt::format("{:.4f} [{:.4f}, {:.4f}]", r.eta.value, r.eta.low, r.eta.high),

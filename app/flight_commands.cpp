@@ -74,6 +74,7 @@ int efficiency(const std::string& file, const std::vector<std::string>& override
     flight::TrajectoryIntegrator flight(*f.flow, f.particle, f.scene.solver.flight);
     j["integrator"] = flight.method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams";
     j["approach_integrator"] = flight.approach_method();  // beyond the fiber's reach (solver.flight.approach)
+    j["near_integrator"] = flight.near_method();          // within it (solver.flight.near)
     std::optional<flight::LimitingTrajectories> lim;
     if (o.method != "monte_carlo") {
         lim = flight::limiting_trajectories(flight, *f.flow, o.tolerance);
@@ -134,9 +135,9 @@ int efficiency(const std::string& file, const std::vector<std::string>& override
     if (mc)
         std::cout << fmt::format("Monte Carlo: phi = {:.6g}, 95% interval [{:.6g}, {:.6g}] ({} of {} particles hit; window |y| <= {:.4g} m, seed {})\n",
                                  mc->phi, mc->ci_low, mc->ci_high, mc->hits, mc->injected, mc->window, f.scene.injection.seed);
-    std::cout << fmt::format("pure interception F(1+R) of this field = {:.9g}; integrator {} (approach {}); {:.3g} s\n",
+    std::cout << fmt::format("pure interception F(1+R) of this field = {:.9g}; integrator {} (approach {}, within reach {}); {:.3g} s\n",
                              j["interception_efficiency"].get<double>(), j["integrator"].get<std::string>(),
-                             j["approach_integrator"].get<std::string>(),
+                             j["approach_integrator"].get<std::string>(), j["near_integrator"].get<std::string>(),
                              j["seconds"].get<double>());
     if (grid)
         std::cout << fmt::format("grid interpolation error (estimated): {:.3g} m/s ({:.3g} U0) in the bulk, {:.3g} m/s "
@@ -146,7 +147,9 @@ int efficiency(const std::string& file, const std::vector<std::string>& override
     std::cout << "models and references: drag Stokes with Cunningham slip (Davies 1945)"
               << (f.particle.schiller_naumann ? " times Schiller & Naumann 1933" : "")
               << "; flow " << f.flow->name() << " (flow.md section 2); CVODE (Hindmarsh et al. 2005)"
-              << (j["approach_integrator"] == "dop853" ? "; approach DOP853 (Hairer, Norsett & Wanner 1993)\n" : "\n");
+              << (j["near_integrator"] == "dop853"       ? "; DOP853 (Hairer, Norsett & Wanner 1993) from the inlet\n"
+                  : j["approach_integrator"] == "dop853" ? "; approach DOP853 (Hairer, Norsett & Wanner 1993)\n"
+                                                         : "\n");
     return 0;
 }
 

@@ -462,6 +462,7 @@ int run(const RunOptions& o) {
     j["stopped"] = r.inlet_reached ? nlohmann::json(r.failure) : nlohmann::json(nullptr);
     j["flight_method"] = r.flight_method;
     j["flight_approach"] = r.flight_approach;
+    j["flight_near"] = r.flight_near;
     j["window"] = r.window;
     if (scene.deposit.accumulate) {
         j["window_coverage"] = r.window_coverage;
@@ -496,9 +497,9 @@ int run(const RunOptions& o) {
     else if (r.interrupted)
         fmt::format_to(out, "INTERRUPTED (Ctrl-C): the outputs cover the {} of {} particles finished\n", c.injected,
                        scene.injection.count);
-    fmt::format_to(out, "particle d_p = {:g} um, fiber d_f = {:g} um, flow {} U0 = {:g} m/s; seeding window |y| <= {:.6g} um; flight {} (approach {})\n",
+    fmt::format_to(out, "particle d_p = {:g} um, fiber d_f = {:g} um, flow {} U0 = {:g} m/s; seeding window |y| <= {:.6g} um; flight {} (approach {}, within reach {})\n",
                    scene.particle.diameter * um, scene.fiber->diameter * um, to_string(scene.flow->model),
-                   scene.flow->velocity, r.window * um, r.flight_method, r.flight_approach);
+                   scene.flow->velocity, r.window * um, r.flight_method, r.flight_approach, r.flight_near);
     fmt::format_to(out, "Stokes number Stk = tau U0/d_f = {:.6g}  (St_a = tau U0/a_f = {:.6g}); interception R = d_p/d_f = {:.6g}; "
                         "Reynolds Re = {:.4g}\n",
                    r.particle.stokes_diameter, r.particle.stokes_radius, r.particle.interception, r.particle.reynolds);
