@@ -224,6 +224,25 @@ struct ApproachRhs {
     }
 };
 
+// CVODE's root tolerance in t: 100 u (|t| + |h|) over the step [ta, tb].
+double root_time_tolerance(double ta, double tb) {
+    return 100.0 * std::numeric_limits<double>::epsilon() * (std::abs(tb) + (tb - ta));
+}
+
+// The Illinois method on [ta, tb], where f(t) changes sign from fa to fb, down to a bracket of
+// width tol: the bracket's end on fb's side (an exact zero counts on that side).
+template <class F>
+double far_side_of_sign_change(double ta, double tb, double fa, double fb, double tol, F&& f) {
+    numerics::IllinoisBracket b{ta, tb, fa, fb};
+    while (b.hi - b.lo > tol) {
+        const double tm = b.next();
+        const double fm = f(tm);
+        if ((fm < 0.0) == (fa < 0.0) && fm != 0.0) b.to_lo(tm, fm);
+        else b.to_hi(tm, fm);
+    }
+    return b.hi;
+}
+
 // The integrator within the bodies' reach, where contacts are watched: CVODE with its root
 // functions, or DOP853 (solver.flight.near) with the same root functions and directions checked
 // at each step's end and located on its dense output by the Illinois method, to CVODE's time
@@ -360,19 +379,14 @@ private:
         return direction(i) < 0 ? (from > 0.0 && to <= 0.0) : (from < 0.0 && to >= 0.0);
     }
     double locate(std::size_t i, double ta, double tb, double fa, double fb) {
-        numerics::IllinoisBracket b{ta, tb, fa, fb};
-        const double tol = 100.0 * std::numeric_limits<double>::epsilon() * (std::abs(tb) + (tb - ta));
         std::array<double, 4> g{};
         ApproachState yy;
-        while (b.hi - b.lo > tol) {
-            const double tm = b.next();
-            ode_.dense_state(tm, yy);
-            sys_.roots(tm, yy.data(), g.data());
+        return far_side_of_sign_change(ta, tb, fa, fb, root_time_tolerance(ta, tb), [&](double t) {
+            ode_.dense_state(t, yy);
+            sys_.roots(t, yy.data(), g.data());
             ++root_evals_;
-            if ((g[i] < 0.0) == (fa < 0.0) && g[i] != 0.0) b.to_lo(tm, g[i]);
-            else b.to_hi(tm, g[i]);
-        }
-        return b.hi;
+            return g[i];
+        });
     }
     // Root i went from <= 0 at ta (the contact distance) to < 0 at tb through an excursion out:
     // golden-section search of the dense output for a point outside (g unimodal over one step),
@@ -701,19 +715,13 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     // approach (its distance is stationary there). Returns the first time found on fb's side of
     // the change; the state there is left in y_work.
     auto sign_change = [&](double ta, double tb, double fa, double fb, auto f, bool contact) {
-        numerics::IllinoisBracket b{ta, tb, fa, fb};
-        const double tol = contact ? 100.0 * std::numeric_limits<double>::epsilon() * (std::abs(tb) + (tb - ta))
-                                   : 1e-7 * (tb - ta);
-        while (b.hi - b.lo > tol) {
-            const double tm = b.next();
+        const double tol = contact ? root_time_tolerance(ta, tb) : 1e-7 * (tb - ta);
+        const double t = far_side_of_sign_change(ta, tb, fa, fb, tol, [&](double tm) {
             near.interpolate(tm, m.y_work.data());
-            const double fm = f(m.y_work.data());
-            // (an exact zero counts on fb's side)
-            if ((fm < 0.0) == (fa < 0.0) && fm != 0.0) b.to_lo(tm, fm);
-            else b.to_hi(tm, fm);
-        }
-        near.interpolate(b.hi, m.y_work.data());
-        return b.hi;
+            return f(m.y_work.data());
+        });
+        near.interpolate(t, m.y_work.data());
+        return t;
     };
     for (;;) {
         if (steps >= impl_->sol.max_steps)
