@@ -1121,16 +1121,20 @@ def step_report(a):
     A("")
     A(img(W["flight_png"], "work-precision of the flight"))
     A("")
-    f8 = [float(r["median_time_us"]) for r in W["flight"]
-          if r["setting"] == "rtol=1e-08" and r["method"].startswith("dop853+")]
-    c8 = [float(r["median_time_us"]) for r in W["flight"]
-          if r["setting"] == "rtol=1e-08" and not r["method"].startswith("dop853+")]
-    f8 = f8 or c8  # (an older bench without the approach rows)
+    def at8(pick):
+        return [float(r["median_time_us"]) for r in W["flight"]
+                if r["setting"] == "rtol=1e-08" and pick(r["method"].split()[0])]  # ("dop853 d_p=5e-06")
+    d8 = at8(lambda m: m == "dop853")              # DOP853 throughout (the default, solver.flight.near)
+    a8 = at8(lambda m: m.startswith("dop853+"))    # DOP853 approach, CVODE within reach
+    c8 = at8(lambda m: m.startswith("cvode"))      # CVODE from the inlet
+    f8 = d8 or a8 or c8  # (older benches: without the near or the approach rows)
+    others = [(a8, "DOP853 approach + CVODE within reach"), (c8, "CVODE from the inlet")]
+    others = [f"{name}: {rng(v, lambda x: '%.0f' % x)} µs" for v, name in others if v and v is not f8]
     A(f"Headline: {rng(f8, lambda x: '%.0f' % x)} µs per trajectory at rtol 1e-8 (5 µm and 1 µm spheres) with the "
-      f"default DOP853 approach" + (f" (CVODE from the inlet: {rng(c8, lambda x: '%.0f' % x)} µs)" if c8 and f8 is not c8 else "")
+      f"default integrators" + (f" ({'; '.join(others)})" if others else "")
       + f": the flight target ≤ 50 µs at rtol 1e-8 is {'met' if max(f8) <= 50 else '**NOT met**'} (per seed the "
-      "fastest of 5 timings, the median over 41 seeds; most of the rest is CVODE's own step, which Debian builds "
-      "without optimisation: README, Flight).")
+      "fastest of 5 timings, the median over 41 seeds). From the inlet most of a flight is the approach, so the "
+      "first two cost about the same; DOP853 within reach saves CVODE's restarts after rebounds (README, Flight).")
     A("")
     # ---------------- stability
     A("### 1.5 Numerical stability")
