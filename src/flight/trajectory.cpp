@@ -378,28 +378,23 @@ private:
     bool crossed(std::size_t i, double from, double to) const {
         return direction(i) < 0 ? (from > 0.0 && to <= 0.0) : (from < 0.0 && to >= 0.0);
     }
-    double locate(std::size_t i, double ta, double tb, double fa, double fb) {
+    // Root function i at t within the last step, on the dense output.
+    double root_at(std::size_t i, double t) {
         std::array<double, 4> g{};
         ApproachState yy;
-        return far_side_of_sign_change(ta, tb, fa, fb, root_time_tolerance(ta, tb), [&](double t) {
-            ode_.dense_state(t, yy);
-            sys_.roots(t, yy.data(), g.data());
-            ++root_evals_;
-            return g[i];
-        });
+        ode_.dense_state(t, yy);
+        sys_.roots(t, yy.data(), g.data());
+        ++root_evals_;
+        return g[i];
+    }
+    double locate(std::size_t i, double ta, double tb, double fa, double fb) {
+        return far_side_of_sign_change(ta, tb, fa, fb, root_time_tolerance(ta, tb), [&](double t) { return root_at(i, t); });
     }
     // Root i went from <= 0 at ta (the contact distance) to < 0 at tb through an excursion out:
     // golden-section search of the dense output for a point outside (g unimodal over one step),
     // then the crossing back from there. None found: the particle never got out, contact at ta.
     double excursion_end(std::size_t i, double ta, double tb, double fb) {
-        std::array<double, 4> g{};
-        ApproachState yy;
-        auto value = [&](double t) {
-            ode_.dense_state(t, yy);
-            sys_.roots(t, yy.data(), g.data());
-            ++root_evals_;
-            return g[i];
-        };
+        auto value = [&](double t) { return root_at(i, t); };
         constexpr double kInv = 0.6180339887498949;  // (sqrt 5 - 1) / 2
         double lo = ta, hi = tb, x1 = hi - kInv * (hi - lo), x2 = lo + kInv * (hi - lo);
         double f1 = value(x1), f2 = value(x2);
