@@ -101,17 +101,27 @@ int bench_oblique(const BenchOptions& opt) {
     std::string text = fmt::format(
         "fiberstick bench oblique: {} rebounds (v 0.5-3 m/s, angle 15-85 deg, spin 0 and 1e5 rad/s), polystyrene on glass,\n"
         "sliding mu 0.3, rolling theta_c 0.01, twisting on; errors against rtol 1e-12 (|dv|/|v_in|, r_p |dw|/|v_in|)\n"
-        "{:<22} {:>8} {:>14} {:>14} {:>14} {:>12}\n",
-        cases.size(), "method", "rtol", "median_us", "max_err_v", "max_err_spin", "steps");
-    for (const ContactMethod method : {ContactMethod::dopri5, ContactMethod::dop853})
+        "{:<38} {:>8} {:>14} {:>14} {:>14} {:>12} {:>12}\n",
+        cases.size(), "method", "rtol", "median_us", "max_err_v", "max_err_spin", "steps", "rhs_evals");
+    using EventState = ContactSolverSpec::EventState;
+    struct Config {
+        ContactMethod method;
+        EventState events;
+    };
+    for (const Config cfg : {Config{ContactMethod::dopri5, EventState::full_step}, Config{ContactMethod::dop853, EventState::full_step},
+                             Config{ContactMethod::dop853, EventState::dense_output}})
     for (double rtol : {1e-6, 1e-7, 1e-8, 1e-9, 1e-10}) {
         ContactSolverSpec sol = scene.solver.contact;
         sol.rtol = rtol;
-        sol.method = method;
-        const std::string name = fmt::format("oblique {}", impact::full_model_integrator(sol));
+        sol.method = cfg.method;
+        sol.event_state = cfg.events;
+        const bool dop853 = cfg.method == ContactMethod::dop853;
+        const char* events = cfg.events == EventState::dense_output ? "dense_output" : "full_step";
+        const std::string name = dop853 ? fmt::format("oblique {} (events {})", impact::full_model_integrator(sol), events)
+                                        : fmt::format("oblique {}", impact::full_model_integrator(sol));
         std::vector<double> t;
         double ev = 0.0, ew = 0.0;
-        double steps = 0.0;
+        double steps = 0.0, evals = 0.0;
         for (std::size_t i = 0; i < cases.size(); ++i) {
             const ParticleState p = touch(cases[i]);
             ObliqueResult r;
@@ -121,11 +131,16 @@ int bench_oblique(const BenchOptions& opt) {
             ev = std::max(ev, (r.exit.velocity - reference[i].exit.velocity).norm() / cases[i].velocity);
             ew = std::max(ew, setup.particle_radius * (r.exit.spin - reference[i].exit.spin).norm() / cases[i].velocity);
             steps += double(r.stats.full_steps) / cases.size();
+            evals += double(r.stats.rhs_evals) / cases.size();
         }
         const double med = median(t);
-        rows.push_back({{"method", fmt::format("oblique_{}", impact::full_model_integrator(sol))}, {"rtol", rtol}, {"median_us", med}, {"max_error_velocity", ev},
-                        {"max_error_spin", ew}, {"mean_steps", steps}});
-        text += fmt::format("{:<22} {:>8.0e} {:>14.2f} {:>14.2e} {:>14.2e} {:>12.1f}\n", name, rtol, med, ev, ew, steps);
+        // (oblique_dop853: the default, events from the dense output; oblique_dop853_full_step: from full steps)
+        const std::string method = fmt::format("oblique_{}{}", impact::full_model_integrator(sol),
+                                               dop853 && cfg.events == EventState::full_step ? "_full_step" : "");
+        rows.push_back({{"method", method}, {"rtol", rtol}, {"median_us", med}, {"max_error_velocity", ev},
+                        {"max_error_spin", ew}, {"mean_steps", steps}, {"mean_rhs_evals", evals},
+                        {"event_state", dop853 ? nlohmann::json(events) : nlohmann::json(nullptr)}});
+        text += fmt::format("{:<38} {:>8.0e} {:>14.2f} {:>14.2e} {:>14.2e} {:>12.1f} {:>12.1f}\n", name, rtol, med, ev, ew, steps, evals);
     }
     {
         // beside it: the normal impact at the same normal speeds

@@ -16,6 +16,7 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <numbers>
@@ -439,35 +440,65 @@ TEST(ObliqueImpact, EnergyLedgerClosesTight) {
     }
 }
 
-// The two integrators of the full model agree: rebounds and rests of the ledger cases at rtol
-// 1e-10 by dopri5 and by dop853 (the default) give the same outcome, exit velocities and spins
-// within 1e-8 of the impact speed (r_p x spin), and dop853 needs fewer evaluations in all.
-TEST(ObliqueImpact, Dop853AndDopri5Agree) {
+namespace {
+// Rebounds and rests on the three targets with spins, resolved at rtol 1e-10 under two numerical
+// settings (set(solver, 0) and set(solver, 1)): the same outcomes, exit velocities and spins
+// within 1e-8 of the impact speed (r_p x spin), the second's ledger closed within 1e-9.
+// Returns the right-hand-side evaluations of each.
+struct AgreementRun {
+    std::string target;
+    double v, angle;
+    Vector3d spin;
+};
+template <class Set>
+std::array<std::int64_t, 2> expect_settings_agree(Set set, bool expect_events) {
     const std::string all = kDamped + sliding(0.3) + kTwisting + rolling(0.01) + kTight;
-    struct Run {
-        std::string target;
-        double v, angle;
-        Vector3d spin;
-    };
-    const std::vector<Run> runs = {{kFlat, 3.0, 45.0, Vector3d(1e5, -2e5, 1e6)}, {kFlat, 5.0, 80.0, Vector3d(0, 3e5, 0)},
-                                   {kFlat, 0.5, 70.0, Vector3d(0, 1e5, 0)},       {kFiber, 3.0, 45.0, Vector3d(0, 1e5, 0)},
-                                   {kSphere, 3.0, 30.0, Vector3d(0, 0, 1e6)},     {kSphere, 0.3, 70.0, Vector3d::Zero()}};
-    std::int64_t evals[2] = {0, 0};
-    for (const Run& run : runs) {
+    const std::vector<AgreementRun> runs = {{kFlat, 3.0, 45.0, Vector3d(1e5, -2e5, 1e6)}, {kFlat, 5.0, 80.0, Vector3d(0, 3e5, 0)},
+                                            {kFlat, 0.5, 70.0, Vector3d(0, 1e5, 0)},       {kFiber, 3.0, 45.0, Vector3d(0, 1e5, 0)},
+                                            {kSphere, 3.0, 30.0, Vector3d(0, 0, 1e6)},     {kSphere, 0.3, 70.0, Vector3d::Zero()}};
+    std::array<std::int64_t, 2> evals{0, 0};
+    for (const AgreementRun& run : runs) {
         Case k = make_case(all, run.target);
         ObliqueResult r[2];
         for (int m = 0; m < 2; ++m) {
-            k.sol.method = m == 0 ? ContactMethod::dopri5 : ContactMethod::dop853;
+            set(k.sol, m);
             r[m] = resolve_oblique_impact(k.c, k.target, touch_of(k, run.v, run.angle, run.spin), nullptr, k.sol);
             evals[m] += r[m].stats.rhs_evals;
         }
-        ASSERT_EQ(r[0].outcome, r[1].outcome) << run.v << " " << run.angle;
-        EXPECT_LE((r[0].exit.velocity - r[1].exit.velocity).norm(), 1e-8 * run.v) << run.v << " " << run.angle;
-        EXPECT_LE(k.c.particle_radius * (r[0].exit.spin - r[1].exit.spin).norm(), 1e-8 * run.v) << run.v << " " << run.angle;
+        const std::string tag = fmt::format("{} m/s at {} deg", run.v, run.angle);
+        EXPECT_EQ(r[0].outcome, r[1].outcome) << tag;
+        if (expect_events) {
+            EXPECT_GT(r[1].stats.slip_events, 0) << tag;  // events were located
+        }
+        EXPECT_LE((r[0].exit.velocity - r[1].exit.velocity).norm(), 1e-8 * run.v) << tag;
+        EXPECT_LE(k.c.particle_radius * (r[0].exit.spin - r[1].exit.spin).norm(), 1e-8 * run.v) << tag;
         EXPECT_LE(relative_residual(r[1]), 1e-9) << describe(r[1]);
     }
+    return evals;
+}
+}  // namespace
+
+// The two integrators of the full model agree (dopri5, then dop853, the default), and dop853
+// needs fewer evaluations in all.
+TEST(ObliqueImpact, Dop853AndDopri5Agree) {
+    const auto evals = expect_settings_agree(
+        [](ContactSolverSpec& sol, int m) { sol.method = m == 0 ? ContactMethod::dopri5 : ContactMethod::dop853; }, false);
     EXPECT_LT(evals[1], evals[0]);
     std::printf("[integrators] rhs evaluations dopri5 %lld, dop853 %lld\n", static_cast<long long>(evals[0]),
+                static_cast<long long>(evals[1]));
+}
+
+// Event states from dop853's dense output (solver.contact.event_state = "dense_output") against
+// full steps (the default): they agree, and the dense output needs fewer evaluations.
+TEST(ObliqueImpact, DenseOutputEventStatesAgreeWithFullSteps) {
+    const auto evals = expect_settings_agree(
+        [](ContactSolverSpec& sol, int m) {
+            sol.method = ContactMethod::dop853;
+            sol.event_state = m == 0 ? ContactSolverSpec::EventState::full_step : ContactSolverSpec::EventState::dense_output;
+        },
+        true);
+    EXPECT_LT(evals[1], evals[0]);
+    std::printf("[event states] rhs evaluations full_step %lld, dense_output %lld\n", static_cast<long long>(evals[0]),
                 static_cast<long long>(evals[1]));
 }
 

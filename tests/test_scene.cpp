@@ -120,6 +120,12 @@ TEST(Scene, DefaultsForOptionalTablesAndKeys) {
     EXPECT_DOUBLE_EQ(s.solver.contact.rtol, defaults.solver.contact.rtol);
     EXPECT_DOUBLE_EQ(s.solver.contact.atol, defaults.solver.contact.atol);
     EXPECT_EQ(s.solver.contact.max_steps, defaults.solver.contact.max_steps);
+    EXPECT_EQ(s.solver.contact.event_state, ContactSolverSpec::EventState::full_step);
+}
+
+TEST(Scene, ContactEventStateIsAChoice) {
+    const Scene s = load_scene_string(kParticle + "[solver.contact]\nevent_state = \"dense_output\"\n", "<string>");
+    EXPECT_EQ(s.solver.contact.event_state, ContactSolverSpec::EventState::dense_output);
 }
 
 TEST(Scene, TargetMaterialDefaultsToParticleKeyByKey) {
@@ -362,6 +368,8 @@ TEST(SceneErrors, BadEnumsEverywhere) {
     expect_error("[contact]\nfiber_radius_rule = \"crossed\"\n", {"did you mean \"cross\"?"});
     expect_error("[solver.contact]\nmethod = \"cvode\"\n",
                  {"solver.contact.method = \"cvode\"", "\"auto\", \"dopri5\", \"dop853\", \"cvode_bdf\""});
+    expect_error("[solver.contact]\nevent_state = \"dense\"\n",
+                 {"solver.contact.event_state = \"dense\"", "\"dense_output\", \"full_step\""});
     expect_error(
         "[contact]\nfirst_contact_loss = \"snapon\"\n",
         {"contact.first_contact_loss = \"snapon\" is not an allowed value",

@@ -82,6 +82,7 @@ constexpr std::string_view kKeys[] = {
     "solver.contact.post_stick_time",
     "solver.contact.flow_expansion_radius",
     "solver.contact.method",
+    "solver.contact.event_state",
     "solver.contact.rtol",
     "solver.contact.atol",
     "solver.contact.max_steps",
@@ -136,6 +137,9 @@ constexpr Choice<ContactMethod> kContactMethods[] = {{"auto", ContactMethod::aut
                                                      {"cvode_bdf", ContactMethod::cvode_bdf}};
 constexpr Choice<FlightSolverSpec::Approach> kFlightApproaches[] = {{"dop853", FlightSolverSpec::Approach::dop853},
                                                                   {"cvode", FlightSolverSpec::Approach::cvode}};
+constexpr Choice<ContactSolverSpec::EventState> kEventStates[] = {
+    {"dense_output", ContactSolverSpec::EventState::dense_output},
+    {"full_step", ContactSolverSpec::EventState::full_step}};
 constexpr Choice<FlightSolverSpec::Near> kFlightNear[] = {{"cvode", FlightSolverSpec::Near::cvode},
                                                           {"dop853", FlightSolverSpec::Near::dop853}};
 constexpr Choice<ImpactMode> kImpactModes[] = {
@@ -807,6 +811,7 @@ Scene build_scene(const SceneReader& r, std::string source,
 
     auto& sc = s.solver.contact;
     sc.method = r.choice("solver.contact.method", kContactMethods, sc.method);
+    sc.event_state = r.choice("solver.contact.event_state", kEventStates, sc.event_state);
     sc.rtol = r.number("solver.contact.rtol", kRtol, sc.rtol);
     sc.atol = r.number("solver.contact.atol", kAtol, sc.atol);
     sc.max_steps = r.integer("solver.contact.max_steps", kMaxSteps).value_or(sc.max_steps);

@@ -152,6 +152,11 @@ struct ContactSolverSpec {
     // expansion of the field about a sample point, sampled again once the particle is farther
     // than this from it (fiber radii; 0: the field is sampled at every evaluation).
     double flow_expansion_radius = 1e-4;
+    // The state at a located event of the 3-D full model (a stick-slip switch, the turn, the
+    // rupture) under dop853: from a full step of the located length from the step's start (8th
+    // order), or from its 7th-order dense output (11 evaluations fewer per event, errors ~5x
+    // larger at the same rtol: the same work-precision curve, `fiberstick bench oblique`).
+    enum class EventState { full_step, dense_output } event_state = EventState::full_step;
 };
 
 // Flight tolerances act on positions scaled by the fiber radius and velocities by U0.

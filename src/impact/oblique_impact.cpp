@@ -429,12 +429,15 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     Ode ode(model, set);
     ode.set_atol_scale(scale);
     ode.init(0.0, y0);
+    if constexpr (requires { ode.set_event_state(numerics::EventState::full_step); })
+        ode.set_event_state(sol.event_state == ContactSolverSpec::EventState::dense_output ? numerics::EventState::dense_output
+                                                                                          : numerics::EventState::full_step);
     out.max_q = y0[Q];
     bool turned = !watch_turn;
     double t_turn = 0.0;
     const bool adhesive = P.pull_off > 0.0;
-    Eval e0, e1;
-    ode.rhs().evaluate(ode.y(), e0, nullptr);
+    // (init and restart evaluate the right-hand side at their state: its Eval is `last`)
+    Eval e0 = ode.rhs().last, e1;
     for (;;) {
         const numerics::StepStatus st = ode.step();
         if (st != numerics::StepStatus::ok)
@@ -621,7 +624,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         if (out.slip_events > 100000) fail("more than 100000 stick-slip switches (chattering)", y, P);
         out.max_q = std::max(out.max_q, y[Q]);
         ode.restart(s_ev, y, ode.next_step());
-        ode.rhs().evaluate(ode.y(), e0, nullptr);
+        e0 = ode.rhs().last;
     }
     out.stats = ode.stats();
     out.modes = ode.rhs().m;

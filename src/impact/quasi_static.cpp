@@ -142,10 +142,7 @@ struct Model {
         for (int iter = 0; iter < 6; ++iter) {
             // Newton on the F_N-dependence of the slipping limits: linearised about the guess
             const double w = contact_w(s, FN);
-            const ContactRadius cr = contact_radius(s, w);
-            const double a = cr.a;
             const double dw = contact_w_slope(s, FN);
-            const double da = cr.slope * dw;
             // Dominik & Tielens rolling limit 4 F_C (a/a0)^(3/2) theta_c R
             e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
             const double dMrc = s.adhesive ? 4.0 * s.FC * dw * s.theta_c * s.R : 0.0;
@@ -169,6 +166,8 @@ struct Model {
             } else if (m.twist == Res::slipping) {
                 // M_tc = c_t mu a(F_N) (F_N + 2 F_C), linearised about the guess
                 const double k = tsign * s.twist_factor * s.mu;
+                const ContactRadius cr = contact_radius(s, w);  // (a cube root: only the twisting limit needs a)
+                const double a = cr.a, da = cr.slope * dw;
                 const double lim = a * (FN + 2.0 * s.FC), dlim = a + da * (FN + 2.0 * s.FC);
                 tc[0] -= k * dlim * n, t0 -= k * (lim - dlim * FN) * n;
             }

@@ -41,6 +41,12 @@ const char* to_string(ImpactPath p) { return p == ImpactPath::map ? "map" : "int
 
 namespace {
 
+// Where the 3-D full model's located events take their state (solver.contact.event_state).
+const char* event_state_text(const ContactSolverSpec& s) {
+    return s.event_state == ContactSolverSpec::EventState::dense_output ? "the dense output (event_state dense_output)"
+                                                                         : "a full step (event_state full_step)";
+}
+
 // Dimensional result from a normalised episode.
 ImpactResult to_si(const NormalEpisode& n, const NormalProblem& pr, const ProblemUnits& u, double velocity) {
     ImpactResult r;
@@ -213,14 +219,15 @@ std::vector<ModelReference> describe_models(const ContactSetup& c, const Contact
     if (solver.method == ContactMethod::automatic)
         m.push_back({"contact_integrator",
                      fmt::format("auto: dopri5 for the normal two-state episode, dop853 for the 3-D contact model, in the "
-                                 "contact-radius variable, rtol {}", solver.rtol),
+                                 "contact-radius variable, rtol {}; event states from {}", solver.rtol, event_state_text(solver)),
                      "Dormand & Prince 1980, J. Comput. Appl. Math. 6:19; Prince & Dormand 1981, J. Comput. Appl. Math. 7:67; "
                      "Hairer, Norsett & Wanner 1993, Solving ODEs I"});
     else if (solver.method == ContactMethod::dopri5)
         m.push_back({"contact_integrator", fmt::format("dopri5 in the contact-radius variable, rtol {}", solver.rtol),
                      "Dormand & Prince 1980, J. Comput. Appl. Math. 6:19; Hairer, Norsett & Wanner 1993, Solving ODEs I"});
     else if (solver.method == ContactMethod::dop853)
-        m.push_back({"contact_integrator", fmt::format("dop853 in the contact-radius variable, rtol {}", solver.rtol),
+        m.push_back({"contact_integrator", fmt::format("dop853 in the contact-radius variable, rtol {}; event states from {}",
+                                                       solver.rtol, event_state_text(solver)),
                      "Prince & Dormand 1981, J. Comput. Appl. Math. 7:67; Hairer, Norsett & Wanner 1993, Solving ODEs I (DOP853)"});
     else
         m.push_back({"contact_integrator", fmt::format("CVODE BDF in the contact-radius variable, rtol {}", solver.rtol),

@@ -6,7 +6,9 @@
 //
 // Events: the sign change is located on the dense output (3 more evaluations, once per step
 // that has an event); the state there comes from full steps of the located length from the
-// start of the step (for a level crossing, Newton on that length), as Dopri5's event location.
+// start of the step (for a level crossing, Newton on that length), as Dopri5's event location,
+// or (EventState::dense_output) from the 7th-order dense output itself, one evaluation instead
+// of 12 or 13.
 #include "numerics/rk_core.hpp"
 
 #include <Eigen/Core>
@@ -91,6 +93,11 @@ inline constexpr double d[4][12] = {
      0.96324553959188282948394950600e+02, -0.39177261675615439165231486172e+02, -0.14972683625798562581422125276e+03}};
 }  // namespace dop853
 
+// Where a located event's state comes from: a full step of the located length from the step's
+// start (8th order), or the dense output at the root (7th order, its error of the size of the
+// step's own local error; one evaluation, for f there).
+enum class EventState { full_step, dense_output };
+
 template <int N, class Rhs>
 class Dop853 : public RkCore<N, Rhs> {
     using Base = RkCore<N, Rhs>;
@@ -102,6 +109,8 @@ public:
     using Located = typename Base::Located;
 
     Dop853(Rhs rhs, const Dopri5Settings& settings) : Base(rhs, settings) {}
+
+    void set_event_state(EventState e) { event_state_ = e; }
 
     void init(double s0, const Vec& y0) {
         restart(s0, y0, set_.initial_step);
@@ -162,12 +171,20 @@ public:
     // Where component i crosses `level` within the last accepted step (the caller saw the sign
     // change); theta_hi < 1 restricts the search to the first part of the step. The state at the
     // dense output's root comes from a full step from the start of the step, then one Newton
-    // correction of the step length (to first order in it), so it meets the level.
+    // correction of the step length (to first order in it), so it meets the level; or from the
+    // dense output there, with component i set to the level.
     Located locate(int i, double level, double theta_hi = 1.0) {
         prepare_dense();
         auto g = [&](double th) { return dense_component(th, i) - level; };
-        const double h = illinois(g, 0.0, theta_hi, y_prev_[i] - level, g(theta_hi)) * h_prev_;
+        const double th = illinois(g, 0.0, theta_hi, y_prev_[i] - level, g(theta_hi));
+        const double h = th * h_prev_;
         Located out;
+        if (event_state_ == EventState::dense_output) {
+            dense_at(th, out);
+            out.y[i] = level;
+            eval(out.y, out.f);
+            return out;
+        }
         full_step(h, out);
         // one Newton correction of the length, applied to the state to first order: the dense
         // root is accurate to ~rtol, so the correction's square is far below rounding
@@ -183,7 +200,7 @@ public:
     // A sign change of g(y, f) within the last accepted step (the caller saw it between y_prev()
     // and y()), located on the dense output (to a step-length bracket of 1e-14 or |g| <= g_tol);
     // the state there comes from a full step of that length (g holds there to the dense
-    // output's accuracy, 7th order).
+    // output's accuracy, 7th order), or from the dense output (EventState::dense_output).
     template <class G>
     Located locate_fn(G&& g, double g_tol = 0.0) {
         const double glo = g(y_prev_, f_prev_), ghi = g(y_, f_);
@@ -197,6 +214,11 @@ public:
         const double th = illinois(gt, 0.0, 1.0, glo, ghi, g_tol);
         Located out;
         if (th >= 1.0) return Located{s_, y_, f_};
+        if (event_state_ == EventState::dense_output) {
+            dense_at(th, out);
+            eval(out.y, out.f);
+            return out;
+        }
         full_step(th * h_prev_, out);
         return out;
     }
@@ -310,6 +332,13 @@ private:
         }
         return b.hi;
     }
+    // The dense output's state at the fraction th of the last step (f left to the caller).
+    void dense_at(double th, Located& out) {
+        out.s = s_prev_ + th * h_prev_;
+        Vec dy;
+        dense(th, out.y, dy);
+        ++stats_.event_iterations;
+    }
     // The state after a full step of length h from the start of the last step. Its stages
     // overwrite the step's, which only the dense output needed (prepared first).
     void full_step(double h, Located& out) {
@@ -324,6 +353,7 @@ private:
     Vec bk_;      // sum b_i k_i of the last attempt
     Vec r_[8];    // dense output coefficients of the last accepted step
     bool dense_ready_ = false;
+    EventState event_state_ = EventState::full_step;
 };
 
 }  // namespace fiberstick::numerics
