@@ -60,31 +60,38 @@ TEST(Dop853, EighthOrderConvergenceWithFixedSteps) {
 }
 
 TEST(Dop853, EventLocationIsAccurateToTheMethod) {
-    // y = cos s crosses 0 at pi/2; y' = -sin s crosses 0 at pi; at loose and tight tolerances
+    // y = cos s crosses 0 at pi/2; y' = -sin s crosses 0 at pi; at loose and tight tolerances,
+    // with the located states from full steps and from the dense output
+    for (const EventState es : {EventState::full_step, EventState::dense_output})
     for (double rtol : {1e-6, 1e-12}) {
         Dop853<2, Oscillator> ode(Oscillator{}, {rtol, rtol * 1e-3, 100000, 0.0});
         ode.init(0.0, Vec2(1.0, 0.0));
+        ode.set_event_state(es);
+        const char* tag = es == EventState::full_step ? "full_step" : "dense_output";
         int found = 0;
         while (found < 3) {
             ASSERT_EQ(ode.step(), StepStatus::ok);
             if (found == 0 && ode.y_prev()[0] > 0 && ode.y()[0] <= 0) {
                 const auto at = ode.locate(0, 0.0);
-                EXPECT_NEAR(at.s, std::numbers::pi / 2, 10 * rtol);
-                EXPECT_NEAR(at.y[0], 0.0, 1e-15);  // on the level (Newton with full steps)
-                EXPECT_NEAR(at.y[1], -1.0, 10 * rtol);
-                EXPECT_NEAR(at.f[1], -at.y[0], 1e-15);  // f is the right-hand side at the located state
+                EXPECT_NEAR(at.s, std::numbers::pi / 2, 10 * rtol) << tag;
+                EXPECT_NEAR(at.y[0], 0.0, 1e-15) << tag;  // on the level (Newton with full steps, or set)
+                EXPECT_NEAR(at.y[1], -1.0, 10 * rtol) << tag;
+                EXPECT_NEAR(at.f[1], -at.y[0], 1e-15) << tag;  // f is the right-hand side at the located state
                 ++found;
             }
             if (found == 1 && ode.y_prev()[1] < 0 && ode.y()[1] >= 0) {
                 const auto at = ode.locate(1, 0.0);
-                EXPECT_NEAR(at.s, std::numbers::pi, 10 * rtol);
+                EXPECT_NEAR(at.s, std::numbers::pi, 10 * rtol) << tag;
+                EXPECT_NEAR(at.y[0], -1.0, 10 * rtol) << tag;
                 ++found;
             }
             // a general function: y0 - y1 = sqrt2 sin(s + pi/4) crosses 0 upward at 7 pi / 4 (dense output, then a full step)
             if (found == 2 && ode.y_prev()[0] - ode.y_prev()[1] < 0 && ode.y()[0] - ode.y()[1] >= 0) {
                 const auto at = ode.locate_fn([](const Vec2& y, const Vec2&) { return y[0] - y[1]; });
-                EXPECT_NEAR(at.s, 1.75 * std::numbers::pi, 10 * rtol);
-                EXPECT_NEAR(at.y[0], std::cos(at.s), 10 * rtol);
+                EXPECT_NEAR(at.s, 1.75 * std::numbers::pi, 10 * rtol) << tag;
+                EXPECT_NEAR(at.y[0], std::cos(at.s), 10 * rtol) << tag;
+                EXPECT_NEAR(at.y[1], -std::sin(at.s), 10 * rtol) << tag;
+                EXPECT_NEAR(at.f[0], at.y[1], 1e-15) << tag;
                 ++found;
             }
         }
