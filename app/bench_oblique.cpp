@@ -134,9 +134,9 @@ int bench_oblique(const BenchOptions& opt) {
             evals += double(r.stats.rhs_evals) / cases.size();
         }
         const double med = median(t);
-        // (oblique_dop853: the default, events from the dense output; oblique_dop853_full_step: from full steps)
+        // (oblique_dop853: the default, events from full steps; oblique_dop853_dense_output: from the dense output)
         const std::string method = fmt::format("oblique_{}{}", impact::full_model_integrator(sol),
-                                               dop853 && cfg.events == EventState::full_step ? "_full_step" : "");
+                                               dop853 && cfg.events == EventState::dense_output ? "_dense_output" : "");
         rows.push_back({{"method", method}, {"rtol", rtol}, {"median_us", med}, {"max_error_velocity", ev},
                         {"max_error_spin", ew}, {"mean_steps", steps}, {"mean_rhs_evals", evals},
                         {"event_state", dop853 ? nlohmann::json(events) : nlohmann::json(nullptr)}});

@@ -618,10 +618,10 @@ def step_workprec(a):
     info["oblique"] = rows
     pts = []
     for r in rows:
-        if r["method"] in ("oblique_dopri5", "oblique_dop853", "oblique_dop853_full_step"):
+        if r["method"] in ("oblique_dopri5", "oblique_dop853", "oblique_dop853_dense_output"):
             t = float(r["median_or_cpu_us"])
-            name = {"oblique_dopri5": "oblique dopri5", "oblique_dop853": "oblique dop853 (events from the dense output)",
-                    "oblique_dop853_full_step": "oblique dop853 (events from full steps)"}[r["method"]]
+            name = {"oblique_dopri5": "oblique dopri5", "oblique_dop853": "oblique dop853 (events from full steps)",
+                    "oblique_dop853_dense_output": "oblique dop853 (events from the dense output)"}[r["method"]]
             pts.append(dict(method=f"{name}: exit velocity", setting=f"rtol {r['rtol_or_case']}", time=t,
                             error=float(r["max_error_velocity"])))
             pts.append(dict(method=f"{name}: exit spin (r_p|Δω|/|v|)", setting=f"rtol {r['rtol_or_case']}",
