@@ -288,9 +288,7 @@ public:
             throw NumericalError(fmt::format(
                 "flight: the explicit integrator (DOP853, solver.flight.near) failed ({}) at t = {:.6g} s; gap to the "
                 "fiber {:.6g} m, angle from the upstream axis {:.6g} rad, radial speed {:.6g} m/s",
-                st == numerics::StepStatus::too_many_steps ? "more than solver.flight.max_steps steps"
-                : st == numerics::StepStatus::step_underflow ? "step size underflow"
-                                                             : "non-finite state",
+                numerics::why_step_failed(st, "solver.flight.max_steps"),
                 ode_.s() * sys_.a / sys_.U, ode_.y()[0] * sys_.a, ode_.y()[1], ode_.y()[2] * sys_.U));
         const double ta = ode_.s_prev(), tb = ode_.s();
         std::array<double, 4> g{};
@@ -559,7 +557,7 @@ bool TrajectoryIntegrator::Impl::fly_approach(double& t, std::array<double, 6>& 
             throw NumericalError(fmt::format(
                 "flight: the approach integrator (DOP853) failed ({}) at t = {:.6g} s; gap to the fiber {:.6g} m, "
                 "angle from the upstream axis {:.6g} rad, radial speed {:.6g} m/s",
-                st == numerics::StepStatus::too_many_steps ? "more than solver.flight.max_steps steps" : "step failure",
+                numerics::why_step_failed(st, "solver.flight.max_steps"),
                 rk.s() * s.a / s.U, rk.y()[0] * s.a, rk.y()[1], rk.y()[2] * s.U));
         ++r.approach_steps;
         const ApproachState& yb = rk.y();

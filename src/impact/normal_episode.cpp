@@ -100,9 +100,7 @@ struct EpisodeRhs {
 };
 
 [[noreturn]] void fail(numerics::StepStatus st, double s, const Vec4& y, const NormalProblem& pr) {
-    const char* why = st == numerics::StepStatus::too_many_steps ? "too many steps (solver.contact.max_steps)"
-                      : st == numerics::StepStatus::step_underflow ? "step size underflow"
-                                                                   : "non-finite state";
+    const std::string why = numerics::why_step_failed(st, "solver.contact.max_steps");
     throw NumericalError(fmt::format(
         "contact integrator (explicit Runge-Kutta) failed: {} at s = {:.6g}; state q = {:.10g}, p = {:.10g}, "
         "t = {:.10g}, dashpot = {:.10g}; problem: law {}, alpha = {:.6g}, approach speed {:.10g} "

@@ -15,6 +15,7 @@
 #include <cmath>
 #include <numbers>
 #include <optional>
+#include <string_view>
 
 namespace fiberstick::impact {
 
@@ -327,7 +328,7 @@ struct FullModel {
     void operator()(const Vec& y, Vec& f) const { evaluate(y, last, &f); }
 };
 
-[[noreturn]] void fail(const char* why, const Vec& y, const Params& p) {
+[[noreturn]] void fail(std::string_view why, const Vec& y, const Params& p) {
     throw NumericalError(fmt::format(
         "oblique contact integrator (explicit Runge-Kutta) failed: {}; state (normalised) q = {:.10g}, v = ({:.6g}, "
         "{:.6g}, {:.6g}), spin = ({:.6g}, {:.6g}, {:.6g}), t = {:.10g}; law {}, alpha = {:.6g}, friction {:.6g}",
@@ -441,10 +442,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     for (;;) {
         const numerics::StepStatus st = ode.step();
         if (st != numerics::StepStatus::ok)
-            fail(st == numerics::StepStatus::too_many_steps ? "too many steps (solver.contact.max_steps)"
-                 : st == numerics::StepStatus::step_underflow ? "step size underflow"
-                                                              : "non-finite state",
-                 ode.y(), P);
+            fail(numerics::why_step_failed(st, "solver.contact.max_steps"), ode.y(), P);
         FullModel<Law>& mdl = ode.rhs();
         const Vec& ya = ode.y_prev();
         const Vec& yb = ode.y();

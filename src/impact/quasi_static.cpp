@@ -426,8 +426,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             throw NumericalError(fmt::format(
                 "quasi-static post-stick integrator (dopri5) failed: {} at t = {:.6g} s; centre ({:.6g}, {:.6g}, "
                 "{:.6g}) m, velocity ({:.6g}, {:.6g}, {:.6g}) m/s",
-                st == numerics::StepStatus::too_many_steps ? "too many steps (solver.contact.max_steps)"
-                                                           : "step failure",
+                numerics::why_step_failed(st, "solver.contact.max_steps"),
                 ode.y()[T] * s.tr, target.point.x() + s.rp * ode.y()[P], target.point.y() + s.rp * ode.y()[P + 1],
                 target.point.z() + s.rp * ode.y()[P + 2], ode.y()[V] * vu, ode.y()[V + 1] * vu, ode.y()[V + 2] * vu));
         Model& mdl = ode.rhs();

@@ -10,6 +10,8 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <string>
+#include <string_view>
 
 namespace fiberstick::numerics {
 
@@ -28,6 +30,12 @@ struct Dopri5Stats {
 };
 
 enum class StepStatus { ok, too_many_steps, step_underflow, not_finite };
+
+// Why a step failed, for error messages; max_steps_key names the scene key of the step limit.
+inline std::string why_step_failed(StepStatus st, std::string_view max_steps_key) {
+    if (st == StepStatus::too_many_steps) return "too many steps (" + std::string(max_steps_key) + ")";
+    return st == StepStatus::step_underflow ? "step size underflow" : "non-finite state";
+}
 
 // How many leading components of the state the right-hand side reads (Rhs::kInputs, else all):
 // the rest are quadratures (energies, path lengths) integrated alongside, whose stage values
