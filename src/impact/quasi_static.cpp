@@ -367,7 +367,10 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     choose_modes(model, y, c, out.projection_loss);
     // an approximation at the nanometre scale: integrated at the post-stick tolerance
     const double rtol = std::max(sol.rtol, sol.post_stick_rtol);
-    numerics::Dopri5Settings set{rtol, std::max(sol.atol, 1e-2 * rtol), sol.max_steps, 1e-3};
+    // Predictive step control: a slip or roll fading to its stop grows its error from step to
+    // step, and the elementary controller's proposals were rejected every second step (35 % of
+    // the attempts on the default run).
+    numerics::Dopri5Settings set{rtol, std::max(sol.atol, 1e-2 * rtol), sol.max_steps, 1e-3, true};
     numerics::Dopri5<N, Model> ode(model, set);
     // with bodies to run into, a step moves the particle at most 0.05 r_p, so no blocker is
     // crossed within one step unseen (the speed is re-read at every restart)

@@ -31,6 +31,7 @@ public:
     Dopri5(Rhs rhs, const Dopri5Settings& settings) : Base(rhs, settings) {}
 
     void init(double s0, const Vec& y0) {
+        h_acc_ = 0.0;
         this->start_at(s0, y0, set_.initial_step);
         stats_ = {};
     }
@@ -61,7 +62,16 @@ public:
             constexpr double safe = 0.9, fac_min = 0.2, fac_max = 10.0;
             const double shrink = std::sqrt(std::sqrt(std::max(e, 1e-300)));
             if (e <= 1.0) {
-                this->accept(y1, f1, h_ * std::clamp(safe / shrink, fac_min, fac_max));
+                double grow = std::clamp(safe / shrink, fac_min, fac_max);
+                if (set_.predictive) {
+                    // Gustafsson: h_new = h (h / h_acc) (err_acc / err^2)^(1/4), the smaller wins
+                    if (h_acc_ > 0.0) {
+                        const double trend = std::sqrt(std::sqrt(e * e / err_acc_));
+                        grow = std::min(grow, std::clamp((h_ / h_acc_) * safe / trend, fac_min, fac_max));
+                    }
+                    h_acc_ = h_, err_acc_ = std::max(1e-2, e);
+                }
+                this->accept(y1, f1, h_ * grow);
                 return StepStatus::ok;
             }
             this->reject(std::clamp(safe / shrink, fac_min, 1.0));
@@ -131,8 +141,14 @@ public:
         return out;
     }
     // Restarts from a located (or modified) state, e.g. after a mode switch at an event.
-    void restart(double s0, const Vec& y0, double step) { this->start_at(s0, y0, step); }
+    void restart(double s0, const Vec& y0, double step) {
+        h_acc_ = 0.0;  // the error's trend does not carry over a switch of the right-hand side
+        this->start_at(s0, y0, step);
+    }
+
 private:
+    double h_acc_ = 0.0, err_acc_ = 1.0;  // the last accepted step and its error (predictive control)
+
     // One Dormand-Prince step from (y, f) of length h; f1 = f(y1) (first-same-as-last).
     void attempt(const Vec& y, const Vec& f, double h, Vec& y1, Vec& f1, Vec* err) {
         static constexpr double a21 = 1.0 / 5.0;

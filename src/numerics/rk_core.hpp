@@ -20,6 +20,11 @@ struct Dopri5Settings {
     double atol = 1e-12;
     std::int64_t max_steps = 200000;
     double initial_step = 0.0;  // 0 = estimated from the right-hand side
+    // Dopri5 only: Gustafsson's predictive step control (Hairer & Wanner, Solving ODEs II,
+    // IV.8, eq. 8.21): after two accepted steps the next is also limited by the error's trend,
+    // so an error growing from step to step (a motion fading to a stop) is met before a step
+    // is rejected rather than after.
+    bool predictive = false;
 };
 
 struct Dopri5Stats {
