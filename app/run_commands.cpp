@@ -70,7 +70,7 @@ using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // ---- Ctrl-C -------------------------------------------------------------------------------------
-// The first SIGINT sets the flag the driver polls between batches and restores the default action
+// The first SIGINT sets the flag the driver polls between histories and restores the default action
 // (SA_RESETHAND), so a second Ctrl-C terminates at once.
 std::atomic<bool> g_stop{false};
 static_assert(std::atomic<bool>::is_always_lock_free, "the SIGINT flag must be async-signal-safe");
@@ -78,7 +78,7 @@ static_assert(std::atomic<bool>::is_always_lock_free, "the SIGINT flag must be a
 extern "C" void on_sigint(int) {
     g_stop.store(true);
     static const char msg[] =
-        "\nfiberstick: interrupted: finishing the current batch and writing the outputs (Ctrl-C again to abort)\n";
+        "\nfiberstick: interrupted: finishing the histories in flight and writing the outputs (Ctrl-C again to abort)\n";
     const ssize_t ignored = ::write(2, msg, sizeof(msg) - 1);
     (void)ignored;
 }

@@ -326,6 +326,63 @@ TEST(DepositIndex, ConcurrentConstQueriesAndPeriodicShift) {
     for (const auto& p : parallel) EXPECT_EQ(p, serial);
 }
 
+// The run's snapshot for histories flown ahead: the same answers to every query, the same
+// records but for the contact lists, and independent of the original as it grows.
+TEST(DepositIndex, CopyWithoutContactsAnswersAsTheOriginal) {
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    Deposit d(rf, L, r);
+    d.add({-(rf + r), 0.0, 0.5 * L}, r, -1);
+    for (int k = 0; k < 400; ++k) {
+        // chains: each on a random earlier particle, touching it
+        const auto& p = d.at(std::int64_t(u(rng) * double(d.size())));
+        Eigen::Vector3d dir(-1.0 - u(rng), u(rng) - 0.5, u(rng) - 0.5);
+        d.add(p.position + 2.0 * r * dir.normalized(), r, p.id);
+    }
+    const Deposit c = d.copy_without_contacts();
+    ASSERT_EQ(c.size(), d.size());
+    EXPECT_EQ(c.radial_extent(), d.radial_extent());
+    EXPECT_EQ(c.downstream_extent(), d.downstream_extent());
+    EXPECT_EQ(c.fiber_radius(), d.fiber_radius());
+    EXPECT_EQ(c.segment_length(), d.segment_length());
+    std::size_t with_contacts = 0;
+    for (std::size_t i = 0; i < d.size(); ++i) {
+        const auto &a = d.particles()[i], &b = c.particles()[i];
+        EXPECT_EQ(a.id, b.id);
+        EXPECT_EQ(a.position, b.position);
+        EXPECT_EQ(a.radius, b.radius);
+        EXPECT_EQ(a.parent, b.parent);
+        EXPECT_EQ(a.dendrite, b.dendrite);
+        EXPECT_EQ(a.capture_order, b.capture_order);
+        EXPECT_TRUE(b.contacts.empty());
+        with_contacts += !a.contacts.empty();
+    }
+    EXPECT_GE(with_contacts, d.size() - 1);  // (every particle but the root touches its parent)
+    auto found = [](const Deposit& dep, const Eigen::Vector3d& q, double reach) {
+        std::vector<flight::SphereObstacle> out;
+        dep.near(q, reach, out);
+        std::vector<std::tuple<std::int64_t, double, double, double>> v;
+        for (const auto& s : out) v.emplace_back(s.id, s.center.x(), s.center.y(), s.center.z());
+        return v;
+    };
+    int nonempty = 0;
+    for (int k = 0; k < 300; ++k) {
+        const Eigen::Vector3d off(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5);
+        const Eigen::Vector3d q = d.at(std::int64_t(u(rng) * double(d.size()))).position + 10e-6 * off;
+        const double reach = 6e-6 * u(rng);
+        EXPECT_EQ(found(c, q, reach), found(d, q, reach)) << "query " << k;
+        nonempty += !found(d, q, reach).empty();
+    }
+    EXPECT_GT(nonempty, 150);
+    // the original grows on (at the fiber's rear, where no chain grew); the copy stays as it was
+    const Eigen::Vector3d rear(rf + r, 0.0, 0.5 * L);
+    ASSERT_TRUE(found(d, rear, 0.0).empty());
+    d.add(rear, r, -1);
+    EXPECT_EQ(found(d, rear, 0.0).size(), 1u);
+    EXPECT_TRUE(found(c, rear, 0.0).empty());
+    EXPECT_EQ(c.size(), d.size() - 1);
+}
+
 TEST(DepositOverlap, TouchingVersusOverlapping) {
     Deposit d(rf, L, r);
     EXPECT_EQ(d.worst_overlap().a, -1);

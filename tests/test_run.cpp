@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+
 #include <string>
 #include <vector>
 
@@ -157,20 +159,62 @@ TEST(Run, CleanFiberRunIsThreadInvariant) {
     expect_same_work(a, b);
 }
 
-// With accumulation a deposit forms: parents are earlier deposits or the fiber, and the run
-// with 2 threads (speculative batches) equals the sequential one.
+// A run stopped part-way (Ctrl-C sets RunControl::stop) with threads keeps exactly the particles
+// committed in order: the first ones of the sequential run, with their deposit.
+TEST(Run, StoppedParallelRunIsAPrefixOfTheSequentialOne) {
+    const Scene s = scene({"injection.count=300"});
+    const deposit::RunResult a = deposit::run_deposition(s);
+    std::atomic<bool> stop{false};
+    deposit::RunControl control;
+    control.threads = 2;
+    control.stop = &stop;
+    control.progress = [&](std::int64_t done, std::int64_t) {
+        if (done >= 120) stop = true;
+    };
+    const deposit::RunResult b = deposit::run_deposition(s, control);
+    EXPECT_TRUE(b.interrupted);
+    expect_conserved(b);
+    const std::int64_t n = b.counts.injected;
+    EXPECT_GE(n, 120);
+    EXPECT_LT(n, 300);
+    ASSERT_LE(b.deposit->size(), a.deposit->size());
+    for (std::size_t i = 0; i < b.deposit->size(); ++i) EXPECT_EQ(a.deposit->at(std::int64_t(i)).position, b.deposit->at(std::int64_t(i)).position);
+    std::int64_t captured = 0;
+    for (std::int64_t k = 0; k < n; ++k) {
+        EXPECT_EQ(int(a.particles[std::size_t(k)].fate), int(b.particles[std::size_t(k)].fate)) << k;
+        captured += a.particles[std::size_t(k)].fate == deposit::Fate::captured;
+    }
+    EXPECT_EQ(b.counts.captured, captured);
+    EXPECT_EQ(std::int64_t(b.deposit->size()), captured);
+}
+
+// With accumulation a deposit forms: parents are earlier deposits or the fiber, and the runs
+// with 2 and 3 threads (histories flown ahead, some of them stale when their turn comes) equal
+// the sequential one.
 TEST(Run, AccumulatingRunMatchesSequentialWithThreads) {
     const Scene s = scene({"injection.count=250"});
-    deposit::RunControl two;
-    two.threads = 2;
-    const deposit::RunResult a = deposit::run_deposition(s), b = deposit::run_deposition(s, two);
+    const deposit::RunResult a = deposit::run_deposition(s);
     expect_conserved(a);
-    ASSERT_EQ(a.deposit->size(), b.deposit->size());
-    for (std::size_t i = 0; i < a.deposit->size(); ++i) {
-        const auto& p = a.deposit->at(std::int64_t(i));
-        EXPECT_EQ(p.position, b.deposit->at(std::int64_t(i)).position);
-        EXPECT_LT(p.parent, p.id);
-    }
     EXPECT_GT(a.counts.captured_on_deposit, 0);
-    expect_same_work(a, b);  // (stale speculative histories are replaced, not added)
+    EXPECT_EQ(a.timings.recomputed, 0);
+    std::int64_t stale = 0;
+    for (int threads : {2, 3}) {
+        SCOPED_TRACE(threads);
+        deposit::RunControl control;
+        control.threads = threads;
+        const deposit::RunResult b = deposit::run_deposition(s, control);
+        ASSERT_EQ(a.deposit->size(), b.deposit->size());
+        for (std::size_t i = 0; i < a.deposit->size(); ++i) {
+            const auto& p = a.deposit->at(std::int64_t(i));
+            EXPECT_EQ(p.position, b.deposit->at(std::int64_t(i)).position);
+            EXPECT_EQ(p.contacts, b.deposit->at(std::int64_t(i)).contacts);
+            EXPECT_LT(p.parent, p.id);
+        }
+        ASSERT_EQ(a.impacts.size(), b.impacts.size());
+        for (std::size_t i = 0; i < a.impacts.size(); ++i)
+            EXPECT_EQ(a.impacts[i].energy.final_kinetic, b.impacts[i].energy.final_kinetic);
+        expect_same_work(a, b);  // (stale histories are replaced, not added)
+        stale += b.timings.recomputed;
+    }
+    EXPECT_GT(stale, 0);  // (the validity check was exercised)
 }

@@ -25,6 +25,17 @@ bool finite(const Eigen::Vector3d& x) { return x.allFinite(); }
 
 double position_angle(const Eigen::Vector3d& x) { return std::atan2(std::abs(x.y()), -x.x()); }
 
+Deposit Deposit::copy_without_contacts() const {
+    Deposit d(*this, Bare{});
+    d.particles_.reserve(particles_.size());
+    for (const DepositedParticle& p : particles_) {
+        DepositedParticle& q = d.particles_.emplace_back();
+        q.id = p.id, q.position = p.position, q.radius = p.radius, q.parent = p.parent;
+        q.dendrite = p.dendrite, q.capture_order = p.capture_order;
+    }
+    return d;
+}
+
 std::size_t Deposit::ColumnHash::operator()(const ColumnKey& k) const noexcept {
     // Multiply-xorshift mixing of the two indices (SplitMix64 finaliser; Steele, Lea & Flood 2014).
     std::uint64_t h = std::uint64_t(k.x) * 0x9E3779B97F4A7C15ULL;

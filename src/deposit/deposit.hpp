@@ -61,6 +61,11 @@ public:
 
     Overlap worst_overlap() const;
 
+    // A copy for histories flown ahead of their turn (the run's snapshots): the index, the
+    // extents and every particle's record but its contact list, left empty (a history reads
+    // positions and parents only). Several times cheaper than a full copy.
+    Deposit copy_without_contacts() const;
+
 private:
     struct ColumnKey {
         std::int64_t x, y;
@@ -73,6 +78,11 @@ private:
     // query touches no other memory.
     using Column = std::vector<flight::SphereObstacle>;
     ColumnKey column_of(const Eigen::Vector3d& x) const;
+    struct Bare {};
+    // everything but the particles' records (copy_without_contacts)
+    Deposit(const Deposit& o, Bare)
+        : fiber_radius_(o.fiber_radius_), length_(o.length_), cell_(o.cell_), largest_radius_(o.largest_radius_),
+          downstream_extent_(o.downstream_extent_), radial_extent_(o.radial_extent_), columns_(o.columns_) {}
 
     double fiber_radius_, length_, cell_;
     double largest_radius_ = 0.0;

@@ -11,8 +11,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
 #include <exception>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <numbers>
 #include <optional>
 #include <thread>
@@ -98,7 +102,7 @@ struct Outcome {
     bool deposits = false;
     Vector3d rest = Vector3d::Zero();
     std::int64_t parent = -1;
-    std::vector<RecordingIndex::Query> queries;  // the flight's index queries, for the batch validity check
+    std::vector<RecordingIndex::Query> queries;  // the index queries, for the validity check
     std::int64_t corrected_contacts = 0;
     double max_correction = 0.0;
     bool inlet_blocked = false;  // the start position lies inside the deposit
@@ -222,7 +226,7 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         {
             std::vector<flight::SphereObstacle> near;
             const double reach = on_deposit ? 2.0 * (fr.obstacle.radius + sh.particle.radius) : sh.fiber.radius + 2.0 * sh.particle.radius;
-            index.near(touch.position, reach, near);  // recorded: blockers count for the batch check
+            index.near(touch.position, reach, near);  // recorded: blockers count for the validity check
             for (const auto& o : near) {
                 if (on_deposit && o.id == fr.obstacle.id) continue;
                 impact::TargetGeometry b;
@@ -325,6 +329,107 @@ double seeding_window(const Scene& scene, const flight::FlowField& flow, flight:
 
 }  // namespace
 
+// Several threads: histories are flown ahead of their turn, each against the deposit as committed
+// when it starts (its snapshot: a copy, published after each commit that adds deposits), and
+// committed in order by whichever thread finishes the one whose turn it is. A history is stale
+// when a deposit committed after its snapshot lies where it looked (seen_by): it is then flown
+// again first, against the deposit it will be committed on, so it holds then. At most `window`
+// particles beyond the first uncommitted one are flown ahead. Every committed history is the
+// sequential one, so the results do not depend on the threads. (Batches committed up to their
+// first stale history made every thread wait for a round's slowest history: two threads took
+// 3000 particles of the default scene in 1.17 s, now 0.86 s; one thread 1.16 s.)
+template <class Commit>
+void fly_ahead(const Shared& sh, Deposit& dep, std::vector<std::unique_ptr<flight::TrajectoryIntegrator>>& flights,
+               std::int64_t total, const RunControl& control, RunResult& res, Commit& commit) {
+    struct Slot {
+        Outcome o;
+        std::size_t snapshot = 0;  // the deposit's size it was flown against
+        enum class State { waiting, flying, flown } state = State::waiting;
+    };
+    const int threads = int(flights.size());
+    const std::int64_t window = sh.scene->deposit.accumulate ? 8 * threads : 256 * threads;
+    std::mutex mu;
+    std::condition_variable changed;
+    std::shared_ptr<const Deposit> published = std::make_shared<const Deposit>(dep.copy_without_contacts());
+    std::deque<Slot> slots;  // particles front, front + 1, ... (not committed yet)
+    std::int64_t front = 0, next_new = 0;
+    bool finished = total == 0;
+    std::exception_ptr failure;  // thrown while committing: rethrown by the caller's thread
+    // Commits the flown histories whose turn it is (under the lock).
+    auto commit_ready = [&] {
+        const auto tc = Clock::now();
+        const std::size_t before = dep.size();
+        while (!finished && !slots.empty() && slots.front().state == Slot::State::flown) {
+            Slot& s = slots.front();
+            bool stale = false;
+            for (std::size_t id = s.snapshot; id < dep.size() && !stale; ++id) {
+                const DepositedParticle& d = dep.at(std::int64_t(id));
+                stale = seen_by(s.o.queries, d.position, d.radius, sh.length);
+            }
+            if (stale) {
+                ++res.timings.recomputed;
+                s = Slot{};  // waiting: flown again next
+                break;
+            }
+            const bool go_on = commit(s.o, front);
+            slots.pop_front();
+            ++front;
+            if (!go_on || front == total) finished = true;
+        }
+        if (dep.size() != before) published = std::make_shared<const Deposit>(dep.copy_without_contacts());
+        res.timings.deposit += seconds(tc, Clock::now());
+        if (control.progress) control.progress(front, total);
+    };
+    auto work = [&](int t) {
+        std::unique_lock lock(mu);
+        for (;;) {
+            if (!finished && control.stop && control.stop->load()) {
+                res.interrupted = true;
+                finished = true;
+                changed.notify_all();
+            }
+            if (finished) return;
+            std::int64_t k = -1;
+            if (!slots.empty() && slots.front().state == Slot::State::waiting) {
+                k = front;  // a stale history: the others wait for it
+            } else if (next_new < total && next_new < front + window) {
+                k = next_new++;
+                slots.emplace_back();
+            }
+            if (k < 0) {
+                changed.wait(lock);
+                continue;
+            }
+            slots[std::size_t(k - front)].state = Slot::State::flying;
+            const std::shared_ptr<const Deposit> snapshot = published;
+            lock.unlock();
+            Outcome o;
+            try {
+                simulate(sh, k, *flights[std::size_t(t)], *snapshot, o);
+            } catch (...) {
+                o.error = std::current_exception();
+            }
+            lock.lock();
+            Slot& s = slots[std::size_t(k - front)];  // (not committed: it was flying)
+            s.o = std::move(o);
+            s.snapshot = snapshot->size();
+            s.state = Slot::State::flown;
+            try {
+                commit_ready();
+            } catch (...) {
+                failure = std::current_exception();
+                finished = true;
+            }
+            changed.notify_all();
+        }
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
+    work(0);
+    for (auto& th : pool) th.join();
+    if (failure) std::rethrow_exception(failure);
+}
+
 RunResult run_deposition(const Scene& scene, const RunControl& control) {
     if (!scene.fiber || !scene.flow)
         throw InputError(fmt::format("{}: `fiberstick run` needs the [fiber] and [flow] tables", scene.source));
@@ -375,139 +480,99 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     Deposit clean(sh.fiber.radius, sh.length, sh.particle.radius);
 
     const std::int64_t total = scene.injection.count;
-    // one thread: strictly sequential; more: speculative batches (see run.hpp). Without
-    // accumulation the particles are independent: large batches, nothing is ever stale.
     const bool accumulate = scene.deposit.accumulate;
-    // An accumulating deposit makes a batch's later histories stale when an earlier one deposits
-    // where they looked: the batch is committed up to its first stale history, and the next batch
-    // starts there (the first history of a batch always holds: it flew against the deposit as it
-    // is). The batch grows by a particle per thread while whole batches hold and halves (down to
-    // one per thread) when one does not: few stale histories are flown again where deposits are
-    // frequent, and batches grow long where they are rare. (Re-flying each stale history at once,
-    // serially, and committing on, as before, left two threads no faster than one on the default
-    // scene.) The results do not depend on it (every committed history is the sequential one).
-    const std::int64_t max_batch = !accumulate ? 256 * threads : threads == 1 ? 1 : 64 * threads;
-    std::int64_t batch = accumulate ? threads : max_batch;
-    std::int64_t committed = 0;  // by the last batch
-    std::vector<Outcome> outs;
     RunCounts& c = res.counts;
-    for (std::int64_t k0 = 0, k_next = 0; k0 < total; k0 = k_next) {
-        if (accumulate && threads > 1 && k0 > 0) {
-            if (committed == batch) batch = std::min(max_batch, batch + threads);
-            else batch = std::max<std::int64_t>(threads, batch / 2);
-        }
-        if (control.stop && control.stop->load()) {
+    // Particle k's history joins the results, in order; false: the run stops here (a failure).
+    auto commit = [&](Outcome& o, std::int64_t k) -> bool {
+        if (o.inlet_blocked) {
+            res.failure = fmt::format(
+                "the deposit has grown out to the flow's inlet: particle {} would start inside deposit "
+                "particles (the deposit's height reaches the cell boundary); the run stops here with the "
+                "particles before it (use fewer particles, a longer fiber.length or a lower flow.solidity)", k);
+            res.inlet_reached = true;
             res.interrupted = true;
-            break;
+            return false;
         }
-        const std::int64_t k1 = std::min(total, k0 + batch);
-        k_next = k1;
-        outs.assign(std::size_t(k1 - k0), Outcome{});
-        // the threads take the batch's particles in turn (histories differ in cost by 10x and more)
-        std::atomic<std::int64_t> next{k0};
-        auto work = [&](int t) {
-            for (std::int64_t k = next++; k < k1; k = next++) {
-                Outcome& o = outs[std::size_t(k - k0)];
-                try {
-                    simulate(sh, k, *flights[std::size_t(t)], dep, o);
-                } catch (...) {
-                    o.error = std::current_exception();
-                }
+        if (o.error) {
+            // stop here: the result covers the particles before this one, the failure is reported
+            try {
+                std::rethrow_exception(o.error);
+            } catch (const NumericalError& e) {
+                res.failure = fmt::format("particle {} (seed {}): {}", k, scene.injection.seed, e.what());
             }
-        };
-        std::vector<std::thread> pool;
-        for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
-        work(0);
-        for (auto& th : pool) th.join();
-        // commit in order, up to the first stale history
-        std::vector<std::int64_t> added;  // deposits added in this batch
-        const auto tc = Clock::now();
-        for (std::int64_t k = k0; k < k1; ++k) {
-            Outcome& o = outs[std::size_t(k - k0)];
-            bool stale = false;
-            for (std::int64_t id : added)
-                if (seen_by(o.queries, dep.at(id).position, dep.at(id).radius, sh.length)) {
-                    stale = true;
-                    break;
-                }
-            if (stale) {
-                res.timings.recomputed += k1 - k;  // this one and the rest of the batch: flown again
-                k_next = k;
+            res.interrupted = true;
+            return false;
+        }
+        res.timings.flight += o.flight_s;
+        res.timings.impact += o.impact_s;
+        res.timings.deposit_queries += o.query_s;
+        res.timings.flight_steps += o.flight_steps, res.timings.flights += o.flights;
+        res.timings.flight_approach_steps += o.approach_steps;
+        for (std::size_t target = 0; target < o.work.size(); ++target)
+            for (std::size_t i = 0; i < o.work[target].size(); ++i) {
+                res.timings.impact_work[target][i] += o.work[target][i];
+                res.timings.full_model_steps += o.work[target][i].full_steps;
+                res.timings.reduced_model_steps += o.work[target][i].reduced_steps;
+            }
+        ++c.injected;
+        if (o.end.contacts > 0) ++c.collided;
+        c.impacts += std::int64_t(o.impacts.size());
+        for (auto& ev : o.impacts) c.dislodging_hits += ev.dislodging, c.double_contacts += ev.double_contact;
+        c.corrected_contacts += o.corrected_contacts;
+        c.max_contact_correction = std::max(c.max_contact_correction, o.max_correction);
+        switch (o.end.fate) {
+            case Fate::captured:
+                ++c.captured;
+                c.captured_first_contact += o.end.contacts == 1;
                 break;
-            }
-            if (o.inlet_blocked) {
-                res.failure = fmt::format(
-                    "the deposit has grown out to the flow's inlet: particle {} would start inside deposit "
-                    "particles (the deposit's height reaches the cell boundary); the run stops here with the "
-                    "particles before it (use fewer particles, a longer fiber.length or a lower flow.solidity)", k);
-                res.inlet_reached = true;
+            case Fate::rebounded: ++c.rebounded; break;
+            case Fate::detached: ++c.detached; break;
+            case Fate::exited: ++c.exited; break;
+            case Fate::lost: ++c.lost; break;
+        }
+        if (o.deposits && !accumulate) {  // clean fiber: recorded where it rests, never an obstacle
+            o.end.deposit_id = clean.add(o.rest, sh.particle.radius, o.parent);
+            if (o.parent < 0) ++c.captured_on_fiber;
+            else ++c.captured_on_deposit;
+            c.moving_at_time_limit += o.end.moving_at_time_limit;
+        } else if (o.deposits) {
+            o.end.deposit_id = dep.add(o.rest, sh.particle.radius, o.parent);
+            // the outermost streamline a particle can touch this deposit from, against the
+            // window's: beyond it, particles that would meet the deposit are never injected
+            const Eigen::Vector2d xy = o.rest.head<2>();
+            const double psi = std::abs(sh.flow->stream_function(xy)) +
+                               sh.flow->sample(xy).velocity.norm() * 2.0 * sh.particle.radius;
+            const double coverage = psi / (sh.flow->velocity() * sh.window);
+            res.window_coverage = std::max(res.window_coverage, coverage);
+            if (coverage > 1.0 && res.window_exceeded_at < 0) res.window_exceeded_at = k;
+            if (o.parent < 0) ++c.captured_on_fiber;
+            else ++c.captured_on_deposit;
+            c.moving_at_time_limit += o.end.moving_at_time_limit;
+        }
+        for (auto& ev : o.impacts) res.impacts.push_back(std::move(ev));
+        res.particles.push_back(o.end);
+        return true;
+    };
+    if (threads == 1) {
+        for (std::int64_t k = 0; k < total; ++k) {
+            if (control.stop && control.stop->load()) {
                 res.interrupted = true;
                 break;
             }
-            if (o.error) {
-                // stop here: the result covers the particles before this one, the failure is reported
-                try {
-                    std::rethrow_exception(o.error);
-                } catch (const NumericalError& e) {
-                    res.failure = fmt::format("particle {} (seed {}): {}", k, scene.injection.seed, e.what());
-                }
-                res.interrupted = true;
-                break;
+            Outcome o;
+            try {
+                simulate(sh, k, *flights[0], dep, o);
+            } catch (...) {
+                o.error = std::current_exception();
             }
-            res.timings.flight += o.flight_s;
-            res.timings.impact += o.impact_s;
-            res.timings.deposit_queries += o.query_s;
-            res.timings.flight_steps += o.flight_steps, res.timings.flights += o.flights;
-            res.timings.flight_approach_steps += o.approach_steps;
-            for (std::size_t target = 0; target < o.work.size(); ++target)
-                for (std::size_t k = 0; k < o.work[target].size(); ++k) {
-                    res.timings.impact_work[target][k] += o.work[target][k];
-                    res.timings.full_model_steps += o.work[target][k].full_steps;
-                    res.timings.reduced_model_steps += o.work[target][k].reduced_steps;
-                }
-            ++c.injected;
-            if (o.end.contacts > 0) ++c.collided;
-            c.impacts += std::int64_t(o.impacts.size());
-            for (auto& ev : o.impacts) c.dislodging_hits += ev.dislodging, c.double_contacts += ev.double_contact;
-            c.corrected_contacts += o.corrected_contacts;
-            c.max_contact_correction = std::max(c.max_contact_correction, o.max_correction);
-            switch (o.end.fate) {
-                case Fate::captured:
-                    ++c.captured;
-                    c.captured_first_contact += o.end.contacts == 1;
-                    break;
-                case Fate::rebounded: ++c.rebounded; break;
-                case Fate::detached: ++c.detached; break;
-                case Fate::exited: ++c.exited; break;
-                case Fate::lost: ++c.lost; break;
-            }
-            if (o.deposits && !accumulate) {  // clean fiber: recorded where it rests, never an obstacle
-                o.end.deposit_id = clean.add(o.rest, sh.particle.radius, o.parent);
-                if (o.parent < 0) ++c.captured_on_fiber;
-                else ++c.captured_on_deposit;
-                c.moving_at_time_limit += o.end.moving_at_time_limit;
-            } else if (o.deposits) {
-                o.end.deposit_id = dep.add(o.rest, sh.particle.radius, o.parent);
-                added.push_back(o.end.deposit_id);
-                // the outermost streamline a particle can touch this deposit from, against the
-                // window's: beyond it, particles that would meet the deposit are never injected
-                const Eigen::Vector2d xy = o.rest.head<2>();
-                const double psi = std::abs(sh.flow->stream_function(xy)) +
-                                   sh.flow->sample(xy).velocity.norm() * 2.0 * sh.particle.radius;
-                const double coverage = psi / (sh.flow->velocity() * sh.window);
-                res.window_coverage = std::max(res.window_coverage, coverage);
-                if (coverage > 1.0 && res.window_exceeded_at < 0) res.window_exceeded_at = k;
-                if (o.parent < 0) ++c.captured_on_fiber;
-                else ++c.captured_on_deposit;
-                c.moving_at_time_limit += o.end.moving_at_time_limit;
-            }
-            for (auto& ev : o.impacts) res.impacts.push_back(std::move(ev));
-            res.particles.push_back(o.end);
+            const auto tc = Clock::now();
+            const bool go_on = commit(o, k);
+            res.timings.deposit += seconds(tc, Clock::now());
+            if (!go_on) break;
+            if (control.progress) control.progress(k + 1, total);
         }
-        res.timings.deposit += seconds(tc, Clock::now());
-        committed = k_next - k0;
-        if (!res.failure.empty()) break;
-        if (control.progress) control.progress(k_next, total);
+    } else {
+        fly_ahead(sh, dep, flights, total, control, res, commit);
     }
     // phi: collided fraction of the seeded flux, scaled to the fiber's projected width
     const double scale = sh.window / sh.fiber.radius;  // (2 w) / (2 a_f)

@@ -8,12 +8,12 @@
 // impulse's part that pulls the deposit away from its holder counts (pulls_off_holder).
 //
 // Determinism: particle k's seed depends on (seed, k) only, and the run has the semantics of
-// the sequential one for any number of threads: batches of particles fly in parallel against
-// the deposit as it was at the batch start, and are committed in order up to the first particle
-// whose flight came within the index's reach of a deposit added earlier in its batch; the next
-// batch starts with that particle. So outputs are bit-identical for any thread count. With
-// deposit.accumulate = false every particle meets the bare fiber (clean-fiber efficiencies):
-// particles are independent.
+// the sequential one for any number of threads: histories are flown ahead of their turn, each
+// against the deposit as committed when it starts, and committed in order; one that a deposit
+// committed since could have changed (one of its index queries would have returned it, or it
+// moved an extent the history read) is flown again first. So outputs are bit-identical for any
+// thread count. With deposit.accumulate = false every particle meets the bare fiber
+// (clean-fiber efficiencies): particles are independent.
 #include "core/scene.hpp"
 #include "deposit/deposit.hpp"
 #include "flight/trajectory.hpp"
@@ -107,7 +107,7 @@ struct RunTimings {
     // deposit_queries; deposit = committing), and wall time of the run (total)
     double flight = 0.0, impact = 0.0, deposit = 0.0, total = 0.0;
     double deposit_queries = 0.0;
-    std::int64_t recomputed = 0;   // speculative histories flown again: stale, or after a stale one in their batch
+    std::int64_t recomputed = 0;   // speculative histories flown again (stale when their turn came)
     std::int64_t full_model_steps = 0, reduced_model_steps = 0;  // of the impact engine, over all impacts (impact_work's sums)
     std::int64_t flights = 0, flight_steps = 0;  // flight segments (inlet or rebound to contact or exit), steps within reach
     std::int64_t flight_approach_steps = 0;      // DOP853 steps of the approaches beyond the bodies' reach
@@ -155,7 +155,7 @@ struct RunControl {
     int threads = 1;
     // called from the committing thread with (particles done, total)
     std::function<void(std::int64_t, std::int64_t)> progress;
-    const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to stop after the current batch
+    const std::atomic<bool>* stop = nullptr;  // set (e.g. by SIGINT) to stop after the histories in flight
 };
 
 // Throws InputError for scenes without [fiber]/[flow], NumericalError with the particle and state.
