@@ -345,6 +345,94 @@ TEST(Flight, ADepositOnTheFiberIsMetBeforeTheFiberBehindIt) {
   }
 }
 
+// What a flight reports of its steps (ObstacleIndex::step_flown) bounds what it depended on: a
+// sphere that the index returns to the flight, but that stays farther than
+// sqrt(kObstacleClearanceCap a_f^2 + (r_p + r)^2) from every reported step, leaves the flight
+// bit-identical (the deposition run's validity check of speculative histories relies on it).
+TEST(Flight, SpheresFarFromEveryReportedStepChangeNothing) {
+  for (const auto near : {FlightSolverSpec::Near::dop853, FlightSolverSpec::Near::cvode}) {
+    SCOPED_TRACE(to_string(near));
+    struct Recorder final : ObstacleIndex {
+        ObstacleList list;
+        struct Step {
+            Eigen::Vector3d from, to;
+            double path;
+        };
+        mutable std::vector<Step> steps;
+        mutable std::vector<std::pair<Eigen::Vector3d, double>> queries;
+        mutable int returned_far = 0;  // how often the far sphere (id 99) was returned
+        void near(const Eigen::Vector3d& point, double reach, std::vector<SphereObstacle>& out) const override {
+            queries.emplace_back(point, reach);
+            const std::size_t n0 = out.size();
+            list.near(point, reach, out);
+            for (std::size_t i = n0; i < out.size(); ++i) returned_far += out[i].id == 99;
+        }
+        double downstream_extent() const override { return list.downstream_extent(); }
+        double radial_extent() const override { return list.radial_extent(); }
+        void step_flown(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double path) const override {
+            steps.push_back({from, to, path});
+        }
+    };
+    const auto flow = make_flow_field(flow_of(FlowModel::kuwabara), kFiber);
+    const double a = 0.5 * kFiber, R = 0.1, rp = R * a, ro = 0.15 * a;
+    FlightSolverSpec sol = tight(1e-8);
+    sol.near = near;
+    TrajectoryIntegrator fl(*flow, particle(1.0, R), sol);
+    const FlightState start = inlet_state(*flow, kU * 0.02 * a);
+    // a sphere just off the bare path, 1.5 a_f upstream of the fiber's axis
+    Recorder bare;
+    fl.set_obstacles(&bare);
+    ASSERT_EQ(fl.fly(start).end, FlightEnd::fiber_contact);
+    Eigen::Vector3d upstream = bare.steps.front().from;
+    for (const auto& st : bare.steps)
+        if (std::abs(st.from.x() + 1.5 * a) < std::abs(upstream.x() + 1.5 * a)) upstream = st.from;
+    const SphereObstacle hit{upstream + Eigen::Vector3d(0.0, 0.1 * a, 0.0), ro, 7};
+    // (and one out of every query's reach that sets the deposit's radial extent, for both flights:
+    // the approach is handed over there, and a history records that extent on its own)
+    const SphereObstacle outer{Eigen::Vector3d(0.0, -3.0 * a, 0.0), ro, 8};
+    Recorder one;
+    one.list.spheres = {hit, outer};
+    fl.set_obstacles(&one);
+    const FlightResult r1 = fl.fly(start);
+    ASSERT_EQ(r1.end, FlightEnd::deposit_contact);
+    ASSERT_GT(one.steps.size(), 2u);
+    if (near == FlightSolverSpec::Near::cvode) {
+        // CVODE's internal steps are not told: every reported step may have looked anywhere
+        for (const auto& st : one.steps) EXPECT_EQ(st.path, std::numeric_limits<double>::infinity());
+        continue;
+    }
+    for (const auto& st : one.steps) EXPECT_LE((st.to - st.from).norm(), st.path);
+    // the contact lies on the last step's path
+    const auto& last = one.steps.back();
+    EXPECT_LE((r1.state.position - last.from).norm() + (r1.state.position - last.to).norm(), last.path * (1 + 1e-12));
+    // a sphere beside the path, 0.7 a_f off it in z, upstream of the contact
+    const Eigen::Vector3d on_path = one.steps[one.steps.size() / 2].from;
+    const SphereObstacle far{on_path + Eigen::Vector3d(0.0, 0.0, 0.7 * a), ro, 99};
+    const double rho = std::sqrt(kObstacleClearanceCap * a * a + std::pow(rp + ro, 2));
+    for (const auto& st : one.steps)
+        ASSERT_GT(0.5 * ((st.from - far.center).norm() + (st.to - far.center).norm() - st.path), rho);
+    Recorder two;
+    two.list.spheres = {hit, outer, far};
+    ASSERT_EQ(two.radial_extent(), one.radial_extent());
+    ASSERT_EQ(two.downstream_extent(), one.downstream_extent());
+    fl.set_obstacles(&two);
+    const FlightResult r2 = fl.fly(start);
+    ASSERT_GT(two.returned_far, 0);  // (watched, so the test is not empty)
+    EXPECT_EQ(r2.end, r1.end);
+    EXPECT_EQ(r2.obstacle.id, r1.obstacle.id);
+    EXPECT_EQ(r2.state.time, r1.state.time);
+    EXPECT_EQ(r2.state.position, r1.state.position);
+    EXPECT_EQ(r2.state.velocity, r1.state.velocity);
+    EXPECT_EQ(r2.steps, r1.steps);
+    // and one the path passes close to (0.3 a_f off, beyond contact at 0.25 a_f) is seen by a step
+    const SphereObstacle close{on_path + Eigen::Vector3d(0.0, 0.0, 0.3 * a), ro, 98};
+    bool seen = false;
+    for (const auto& st : one.steps)
+        seen = seen || 0.5 * ((st.from - close.center).norm() + (st.to - close.center).norm() - st.path) <= rho;
+    EXPECT_TRUE(seen);
+  }
+}
+
 // A flight that starts touching (or just inside) a body and moves into it -- a rebound into the
 // crevice between two deposits -- meets that body at once; moving out, it flies on.
 TEST(Flight, StartingInContactAndMovingInIsAContactAtOnce) {

@@ -57,16 +57,18 @@ Interval wilson(std::int64_t k, std::int64_t n, double scale) {
     return {f.value * scale, f.low * scale, f.high * scale};
 }
 
-// The deposit as the flight sees it, recording every query (point and reach) so that a
-// speculative history can be checked exactly against deposits added after its snapshot.
+// The deposit as the flight sees it, recording every query (point and reach) and the flight's
+// steps among the deposits, so that a speculative history can be checked exactly against
+// deposits added after its snapshot.
 class RecordingIndex final : public flight::ObstacleIndex {
 public:
     explicit RecordingIndex(const Deposit& d) : dep_(&d) {}
     void near(const Vector3d& point, double reach, std::vector<flight::SphereObstacle>& out) const override {
-        const auto t0 = Clock::now();
-        queries.push_back({point, reach});
-        dep_->near(point, reach, out);
-        seconds_ += std::chrono::duration<double>(Clock::now() - t0).count();
+        query(point, reach, out, Query::Kind::flight);
+    }
+    // A query whose every returned sphere counts as seen (the impact's blockers).
+    void near_seen(const Vector3d& point, double reach, std::vector<flight::SphereObstacle>& out) const {
+        query(point, reach, out, Query::Kind::near);
     }
     // (at least the fiber's own extent: the flight's early exit needs no more, and a deposit
     // added within it cannot make a history stale)
@@ -75,22 +77,39 @@ public:
         queries.push_back({Vector3d(x, 0.0, 0.0), 0.0, Query::Kind::downstream});
         return x;
     }
+    // Rounded up to a tenth of a_f above the fiber: the flight hands its approach over there, so
+    // the deposit's growth changes it (and makes histories stale) only every 0.1 a_f.
     double radial_extent() const override {
-        const double r = std::max(dep_->radial_extent(), dep_->fiber_radius());
+        const double af = dep_->fiber_radius();
+        const double r = af * (1.0 + 0.1 * std::ceil(std::max(0.0, dep_->radial_extent() / af - 1.0) / 0.1));
         queries.push_back({Vector3d(r, 0.0, 0.0), 0.0, Query::Kind::radial});
         return r;
+    }
+    void step_flown(const Vector3d& from, const Vector3d& to, double path) const override {
+        steps.push_back({from, to, path});
     }
     double seconds() const { return seconds_; }
     struct Query {
         Vector3d point;
         double reach;
-        // near(): the spheres within reach of point; downstream_extent() and radial_extent():
-        // point.x() is what they returned
-        enum class Kind { near, downstream, radial } kind = Kind::near;
+        // near (near_seen) and flight (the flight's near()): the spheres within reach of point;
+        // downstream_extent() and radial_extent(): point.x() is what they returned
+        enum class Kind { near, flight, downstream, radial } kind = Kind::near;
+    };
+    struct Step {
+        Vector3d from, to;
+        double path;
     };
     mutable std::vector<Query> queries;
+    mutable std::vector<Step> steps;
 
 private:
+    void query(const Vector3d& point, double reach, std::vector<flight::SphereObstacle>& out, Query::Kind kind) const {
+        const auto t0 = Clock::now();
+        queries.push_back({point, reach, kind});
+        dep_->near(point, reach, out);
+        seconds_ += std::chrono::duration<double>(Clock::now() - t0).count();
+    }
     const Deposit* dep_;
     mutable double seconds_ = 0.0;
 };
@@ -103,6 +122,7 @@ struct Outcome {
     Vector3d rest = Vector3d::Zero();
     std::int64_t parent = -1;
     std::vector<RecordingIndex::Query> queries;  // the index queries, for the validity check
+    std::vector<RecordingIndex::Step> steps;     // the flight's steps among the deposits, for the same
     std::int64_t corrected_contacts = 0;
     double max_correction = 0.0;
     bool inlet_blocked = false;  // the start position lies inside the deposit
@@ -156,6 +176,7 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         Outcome& o;
         ~Keep() {
             o.queries.insert(o.queries.end(), i.queries.begin(), i.queries.end());
+            o.steps.insert(o.steps.end(), i.steps.begin(), i.steps.end());
             o.query_s = i.seconds();
         }
     } keep{index, out};
@@ -226,7 +247,7 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         {
             std::vector<flight::SphereObstacle> near;
             const double reach = on_deposit ? 2.0 * (fr.obstacle.radius + sh.particle.radius) : sh.fiber.radius + 2.0 * sh.particle.radius;
-            index.near(touch.position, reach, near);  // recorded: blockers count for the validity check
+            index.near_seen(touch.position, reach, near);  // recorded: blockers count for the validity check
             for (const auto& o : near) {
                 if (on_deposit && o.id == fr.obstacle.id) continue;
                 impact::TargetGeometry b;
@@ -289,11 +310,22 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
     }
 }
 
-// Whether a deposit added at `c` (radius rc) would have been returned by one of the queries
-// (the index returns spheres whose surface is within the reach; periodic in z), or reaches
-// further downstream or out from the axis than a downstream_extent() or radial_extent() query returned.
-bool seen_by(const std::vector<RecordingIndex::Query>& queries, const Vector3d& c, double rc, double length) {
-    for (const auto& q : queries) {
+// Whether a deposit added at `c` (radius rc) would have changed a history: it reaches further
+// downstream or out from the axis than a downstream_extent() or radial_extent() query returned,
+// or a query would have returned it (the index returns spheres whose surface is within the reach;
+// periodic in z) -- for the flight's queries, only if one of its steps came within
+// sqrt(kObstacleClearanceCap a_f^2 + (r_p + rc)^2) of it (farther, the capped root function and
+// the closest-approach checks never see it).
+bool seen_by(const Outcome& o, const Vector3d& c, double rc, const Shared& sh) {
+    const double length = sh.length;
+    auto wrapped_dz = [length](double dz) {
+        dz = std::fmod(dz, length);
+        if (dz > 0.5 * length) dz -= length;
+        if (dz < -0.5 * length) dz += length;
+        return dz;
+    };
+    bool returned_to_flight = false;
+    for (const auto& q : o.queries) {
         if (q.kind == RecordingIndex::Query::Kind::downstream) {
             if (c.x() + rc > q.point.x()) return true;
             continue;
@@ -302,12 +334,26 @@ bool seen_by(const std::vector<RecordingIndex::Query>& queries, const Vector3d& 
             if (c.head<2>().norm() + rc > q.point.x()) return true;
             continue;
         }
-        double dz = std::fmod(q.point.z() - c.z(), length);
-        if (dz > 0.5 * length) dz -= length;
-        if (dz < -0.5 * length) dz += length;
+        const double dz = wrapped_dz(q.point.z() - c.z());
         const double dx = q.point.x() - c.x(), dy = q.point.y() - c.y();
         const double lim = (q.reach + rc) * (1.0 + 1e-9);
-        if (dx * dx + dy * dy + dz * dz <= lim * lim) return true;
+        if (dx * dx + dy * dy + dz * dz <= lim * lim) {
+            if (q.kind == RecordingIndex::Query::Kind::near) return true;
+            returned_to_flight = true;
+        }
+    }
+    if (!returned_to_flight) return false;
+    const double af = sh.fiber.radius, d = sh.particle.radius + rc;
+    const double rho = std::sqrt(flight::kObstacleClearanceCap * af * af + d * d) * (1.0 + 1e-9);
+    for (const auto& st : o.steps) {
+        // the image of c nearest the step's start, and its neighbours (for a long step)
+        Vector3d ci = c;
+        ci.z() = st.from.z() - wrapped_dz(st.from.z() - c.z());
+        for (int image = -1; image <= 1; ++image) {
+            const Vector3d cc = ci + Vector3d(0.0, 0.0, image * length);
+            // every point of the step is farther from cc than this (its path from `from` to `to` is not longer than `path`)
+            if (0.5 * ((st.from - cc).norm() + (st.to - cc).norm() - st.path) <= rho) return true;
+        }
     }
     return false;
 }
@@ -337,7 +383,7 @@ double seeding_window(const Scene& scene, const flight::FlowField& flow, flight:
 // particles beyond the first uncommitted one are flown ahead. Every committed history is the
 // sequential one, so the results do not depend on the threads. (Batches committed up to their
 // first stale history made every thread wait for a round's slowest history: two threads took
-// 3000 particles of the default scene in 1.17 s, now 0.86 s; one thread 1.16 s.)
+// 3000 particles of the default scene in 1.17 s, now 0.68 s; one thread 1.07 s.)
 template <class Commit>
 void fly_ahead(const Shared& sh, Deposit& dep, std::vector<std::unique_ptr<flight::TrajectoryIntegrator>>& flights,
                std::int64_t total, const RunControl& control, RunResult& res, Commit& commit) {
@@ -364,7 +410,7 @@ void fly_ahead(const Shared& sh, Deposit& dep, std::vector<std::unique_ptr<fligh
             bool stale = false;
             for (std::size_t id = s.snapshot; id < dep.size() && !stale; ++id) {
                 const DepositedParticle& d = dep.at(std::int64_t(id));
-                stale = seen_by(s.o.queries, d.position, d.radius, sh.length);
+                stale = seen_by(s.o, d.position, d.radius, sh);
             }
             if (stale) {
                 ++res.timings.recomputed;

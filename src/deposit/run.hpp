@@ -10,10 +10,10 @@
 // Determinism: particle k's seed depends on (seed, k) only, and the run has the semantics of
 // the sequential one for any number of threads: histories are flown ahead of their turn, each
 // against the deposit as committed when it starts, and committed in order; one that a deposit
-// committed since could have changed (one of its index queries would have returned it, or it
-// moved an extent the history read) is flown again first. So outputs are bit-identical for any
-// thread count. With deposit.accumulate = false every particle meets the bare fiber
-// (clean-fiber efficiencies): particles are independent.
+// committed since could have changed (a query returned it and a flight step came within the
+// obstacles' root function's reach of it, or it moved an extent the history read) is flown
+// again first. So outputs are bit-identical for any thread count. With deposit.accumulate =
+// false every particle meets the bare fiber (clean-fiber efficiencies): particles are independent.
 #include "core/scene.hpp"
 #include "deposit/deposit.hpp"
 #include "flight/trajectory.hpp"

@@ -28,7 +28,17 @@ public:
     // The largest distance of any obstacle's surface from the fiber axis, m; -infinity when there
     // is none, +infinity (the default) when not known (the flight's approach phase then ends at once).
     virtual double radial_extent() const { return std::numeric_limits<double>::infinity(); }
+    // Called by the flight for each step it takes among the obstacles: every point where it
+    // compared the particle with the watched spheres lies on a path from `from` to `to` no
+    // longer than `path` (m; infinity: anywhere). For recorders of what a flight depended on;
+    // an index ignores it.
+    virtual void step_flown(const Eigen::Vector3d& /*from*/, const Eigen::Vector3d& /*to*/, double /*path*/) const {}
 };
+
+// The obstacles' root function is the smallest |X - c_i|^2 - (R + r_i)^2 over the watched
+// spheres, capped at this value (in a_f^2): a sphere farther than sqrt(cap + (R + r_i)^2) a_f
+// from every point a flight compared it at changed nothing in that flight.
+inline constexpr double kObstacleClearanceCap = 0.01;
 
 // A plain list, searched linearly: for tests and small deposits.
 class ObstacleList final : public ObstacleIndex {

@@ -186,10 +186,12 @@ struct FlightSystem final : sundials::OdeSystem {
         return {Eigen::Vector3d(-rho * c, rho * sn, n == 6 ? y[4] : 0.0),
                 Eigen::Vector3d(-y[2] * c + rho * y[3] * sn, y[2] * sn + rho * y[3] * c, n == 6 ? y[5] : 0.0)};
     }
-    // Smallest |X - c_i|^2 - (R + r_i)^2 over the watched spheres, capped at 1 (a_f^2): negative
-    // inside a contact distance; continuous as the nearest sphere changes.
+    // Smallest |X - c_i|^2 - (R + r_i)^2 over the watched spheres, capped at
+    // kObstacleClearanceCap (a_f^2): negative inside a contact distance; continuous as the
+    // nearest sphere changes. (The cap keeps spheres that pass far from the particle out of the
+    // function's values, so that a history's dependence on the deposit is where it came close.)
     double obstacle_clearance(const Eigen::Vector3d& X, std::size_t* nearest = nullptr) const {
-        double g = 1.0;
+        double g = kObstacleClearanceCap;
         for (std::size_t i = 0; i < centre.size(); ++i) {
             const double gi = (X - centre[i]).squaredNorm() - reach2[i];
             if (gi < g) {
@@ -342,6 +344,10 @@ public:
         }
         return out;
     }
+    // DOP853: the end of the last internal step (its root functions were evaluated up to there,
+    // also when it returned at a root inside it); CVODE: nullptr (its internal steps are not told).
+    const ApproachState* evaluated_end() const { return rk_ ? &ode_.y() : nullptr; }
+    double evaluated_end_time() const { return rk_ ? ode_.s() : t(); }
     double t() const { return rk_ ? t_ : cv_.t(); }
     std::span<const double> state() const {
         return rk_ ? std::span<const double>(y_.data(), sys_.n) : cv_.state();
@@ -756,6 +762,15 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
 
         const FlightSystem::Cartesian cb = s.cartesian(y.data());  // at the step's end
         const Eigen::Vector3d &Xa = ca.X, &Xb = cb.X, &Vb = cb.V;
+        if (s.obstacles) {
+            // for recorders: where this step compared the particle with the watched spheres
+            if (const ApproachState* ye = near.evaluated_end()) {
+                const FlightSystem::Cartesian ce = s.cartesian(ye->data());
+                m.index->step_flown(Xa * a, ce.X * a, path_bound(ca.V, ce.V, near.evaluated_end_time() - t_prev) * a);
+            } else {
+                m.index->step_flown(Xa * a, Xb * a, std::numeric_limits<double>::infinity());
+            }
+        }
         // the range of the query: a step whose path may have left it is flown again
         if (s.obstacles) {
             const double L = path_bound(ca.V, Vb, h);
