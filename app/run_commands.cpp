@@ -35,6 +35,22 @@
 #include <thread>
 #include <vector>
 
+namespace {
+// A number in a CSV file: the shortest text that reads back as the same double (fmt's default),
+// empty for NaN (not defined, e.g. the restitution of a stick).
+struct CsvNumber {
+    double x;
+};
+}  // namespace
+
+template <>
+struct fmt::formatter<CsvNumber> : fmt::formatter<double> {
+    template <class Context>
+    auto format(CsvNumber n, Context& ctx) const {
+        return std::isnan(n.x) ? ctx.out() : fmt::formatter<double>::format(n.x, ctx);
+    }
+};
+
 namespace fiberstick::app {
 
 namespace fs = std::filesystem;
@@ -208,7 +224,7 @@ LoadedScene load_run_scene(const std::string& file, const std::vector<std::strin
 }
 
 // ---- formatting ---------------------------------------------------------------------------------
-std::string g17(double x) { return std::isnan(x) ? std::string() : fmt::format("{:.17g}", x); }
+CsvNumber csv_number(double x) { return {x}; }
 
 json interval_json(const deposit::Interval& i) { return {{"value", i.value}, {"ci95", {i.low, i.high}}}; }
 
@@ -286,12 +302,12 @@ std::string impacts_csv(const std::vector<deposit::ImpactEvent>& events) {
     for (const auto& e : events) {
         const auto& en = e.energy;
         fmt::format_to(it, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", e.particle, e.contact,
-                       e.on_deposit ? "deposit" : "fiber", e.target_id, g17(e.position_angle * deg), g17(e.position.x()),
-                       g17(e.position.y()), g17(e.position.z()), g17(e.normal_speed), g17(e.tangential_speed),
-                       impact::to_string(e.outcome), g17(e.restitution), g17(e.tangential_restitution),
-                       g17(en.initial_kinetic), g17(en.external_work), g17(en.dashpot), g17(en.rupture),
-                       g17(en.stored_in_contact), g17(en.sliding), g17(en.rolling), g17(en.twisting), g17(en.quasi_static),
-                       g17(en.final_kinetic), g17(en.residual), e.dislodging ? 1 : 0, e.double_contact ? 1 : 0);
+                       e.on_deposit ? "deposit" : "fiber", e.target_id, csv_number(e.position_angle * deg), csv_number(e.position.x()),
+                       csv_number(e.position.y()), csv_number(e.position.z()), csv_number(e.normal_speed), csv_number(e.tangential_speed),
+                       impact::to_string(e.outcome), csv_number(e.restitution), csv_number(e.tangential_restitution),
+                       csv_number(en.initial_kinetic), csv_number(en.external_work), csv_number(en.dashpot), csv_number(en.rupture),
+                       csv_number(en.stored_in_contact), csv_number(en.sliding), csv_number(en.rolling), csv_number(en.twisting), csv_number(en.quasi_static),
+                       csv_number(en.final_kinetic), csv_number(en.residual), e.dislodging ? 1 : 0, e.double_contact ? 1 : 0);
     }
     return out;
 }
@@ -389,12 +405,12 @@ std::string sweep_csv(const std::vector<Axis>& axes, const std::vector<std::vect
     for (std::size_t i = 0; i < rows.size(); ++i) {
         if (!rows[i]) continue;
         const SweepRow& r = *rows[i];
-        for (double v : points[i]) fmt::format_to(it, "{},", g17(v));
+        for (double v : points[i]) fmt::format_to(it, "{},", csv_number(v));
         fmt::format_to(it, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.counts.injected, r.counts.collided,
-                       r.counts.captured, g17(r.eta.value), g17(r.eta.low), g17(r.eta.high), g17(r.phi.value),
-                       g17(r.phi.low), g17(r.phi.high), g17(r.h.value), g17(r.h.low), g17(r.h.high), g17(r.stokes_diameter),
-                       g17(r.stokes_radius), g17(r.adhesion_parameter), g17(r.interception), g17(r.reynolds), r.pattern,
-                       g17(r.h_first_contact.value), g17(r.h_first_contact.low), g17(r.h_first_contact.high));
+                       r.counts.captured, csv_number(r.eta.value), csv_number(r.eta.low), csv_number(r.eta.high), csv_number(r.phi.value),
+                       csv_number(r.phi.low), csv_number(r.phi.high), csv_number(r.h.value), csv_number(r.h.low), csv_number(r.h.high), csv_number(r.stokes_diameter),
+                       csv_number(r.stokes_radius), csv_number(r.adhesion_parameter), csv_number(r.interception), csv_number(r.reynolds), r.pattern,
+                       csv_number(r.h_first_contact.value), csv_number(r.h_first_contact.low), csv_number(r.h_first_contact.high));
     }
     return out;
 }

@@ -466,10 +466,13 @@ TEST(DepositOutput, CsvParsesBack) {
         if (line.back() == ',') fields.emplace_back();
         ASSERT_EQ(fields.size(), 10u) << line;
         const DepositedParticle& p = f.d.at(std::stoll(fields[0]));
-        EXPECT_EQ(std::stod(fields[1]), p.position.x());  // %.17g round-trips exactly
+        EXPECT_EQ(std::stod(fields[1]), p.position.x());  // the shortest form reads back exactly
         EXPECT_EQ(std::stod(fields[2]), p.position.y());
         EXPECT_EQ(std::stod(fields[3]), p.position.z());
         EXPECT_EQ(std::stod(fields[4]), p.radius);
+        if (p.radius == 1e-6) {
+            EXPECT_EQ(fields[4], "1e-06");  // (not 9.9999999999999995e-07)
+        }
         EXPECT_EQ(std::stoll(fields[5]), p.parent);
         EXPECT_EQ(std::stoll(fields[6]), p.dendrite);
         EXPECT_EQ(std::stoll(fields[7]), p.capture_order);

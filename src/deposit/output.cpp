@@ -81,7 +81,7 @@ std::string deposit_csv(const Deposit& deposit) {
     std::string out = "id,x,y,z,radius,parent,dendrite,capture_order,position_angle,contacts\n";
     auto it = std::back_inserter(out);
     for (const DepositedParticle& p : deposit.particles()) {
-        fmt::format_to(it, "{},{:.17g},{:.17g},{:.17g},{:.17g},{},{},{},{:.17g},", p.id, p.position.x(), p.position.y(),
+        fmt::format_to(it, "{},{},{},{},{},{},{},{},{},", p.id, p.position.x(), p.position.y(),
                        p.position.z(), p.radius, p.parent, p.dendrite, p.capture_order, position_angle(p.position));
         for (std::size_t k = 0; k < p.contacts.size(); ++k) fmt::format_to(it, "{}{}", k ? ";" : "", p.contacts[k]);
         out += '\n';
@@ -112,9 +112,9 @@ std::string deposit_vtp(const Deposit& deposit, double fiber_radius, double segm
     out += "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n";
     out += "  <PolyData>\n    <FieldData>\n";
     fmt::format_to(it,
-                   "      <DataArray type=\"Float64\" Name=\"fiber_radius\" NumberOfTuples=\"1\" format=\"ascii\">{:.17g}"
+                   "      <DataArray type=\"Float64\" Name=\"fiber_radius\" NumberOfTuples=\"1\" format=\"ascii\">{}"
                    "</DataArray>\n"
-                   "      <DataArray type=\"Float64\" Name=\"segment_length\" NumberOfTuples=\"1\" format=\"ascii\">{:.17g}"
+                   "      <DataArray type=\"Float64\" Name=\"segment_length\" NumberOfTuples=\"1\" format=\"ascii\">{}"
                    "</DataArray>\n    </FieldData>\n",
                    fiber_radius, segment_length);
     fmt::format_to(it,
@@ -122,17 +122,17 @@ std::string deposit_vtp(const Deposit& deposit, double fiber_radius, double segm
                    "NumberOfPolys=\"0\">\n",
                    n, n, children.size());
     out += "      <PointData Scalars=\"radius\">\n";
-    vtk_array(out, "Float64", "radius", n, [&](std::size_t i) { return fmt::format("{:.17g}", ps[i].radius); });
+    vtk_array(out, "Float64", "radius", n, [&](std::size_t i) { return ps[i].radius; });
     vtk_array(out, "Int64", "id", n, [&](std::size_t i) { return ps[i].id; });
     vtk_array(out, "Int64", "parent", n, [&](std::size_t i) { return ps[i].parent; });
     vtk_array(out, "Int64", "dendrite", n, [&](std::size_t i) { return ps[i].dendrite; });
     vtk_array(out, "Int64", "capture_order", n, [&](std::size_t i) { return ps[i].capture_order; });
     vtk_array(out, "Float64", "position_angle", n,
-              [&](std::size_t i) { return fmt::format("{:.17g}", position_angle(ps[i].position)); });
+              [&](std::size_t i) { return position_angle(ps[i].position); });
     out += "      </PointData>\n      <Points>\n";
     out += "        <DataArray type=\"Float64\" Name=\"position\" NumberOfComponents=\"3\" format=\"ascii\">\n";
     for (const DepositedParticle& p : ps)
-        fmt::format_to(it, "          {:.17g} {:.17g} {:.17g}\n", p.position.x(), p.position.y(), p.position.z());
+        fmt::format_to(it, "          {} {} {}\n", p.position.x(), p.position.y(), p.position.z());
     out += "        </DataArray>\n      </Points>\n";
     if (n > 0) {
         out += "      <Verts>\n";

@@ -15,7 +15,8 @@ namespace fiberstick::deposit {
 void write_file_atomically(const std::filesystem::path& path, const std::string& contents);
 
 // Header id,x,y,z,radius,parent,dendrite,capture_order,position_angle,contacts (SI, angle in
-// rad, contacts as ids joined by ';'); one row per particle, %.17g.
+// rad, contacts as ids joined by ';'); one row per particle, numbers in the shortest form that
+// reads back exactly.
 std::string deposit_csv(const Deposit& deposit);
 
 // ASCII VTK XML PolyData: one point (and one Verts cell) per particle with PointData radius
