@@ -690,6 +690,51 @@ TEST(ObliqueImpact, HertzObliqueRebound) {
     }
 }
 
+// With blockers, an episode bounds where its centre went (max_excursion): a body farther than that
+// plus the contact distance leaves it bit-identical (the deposition run's validity check of
+// parallel histories relies on it), for rebounds and for sticks after a roll.
+TEST(ObliqueImpact, BodiesBeyondTheExcursionChangeNothing) {
+    const Case k = make_case(kDamped + sliding(0.3) + rolling(0.01));
+    const double rp = k.c.particle_radius, rb = 2.5e-6;
+    auto sphere_at = [&](const Vector3d& c) {
+        TargetGeometry b;
+        b.kind = TargetKind::sphere, b.radius = rb, b.point = c;
+        return b;
+    };
+    int rolled = 0, rebounds = 0;
+    struct Approach {
+        double v, angle, spin;  // m/s, deg, rad/s about the tangent axis y (a roll along +x)
+    };
+    for (const auto& [v, angle, spin] : std::vector<Approach>{
+             {2.0, 60.0, 0.0}, {0.5, 45.0, 0.0}, {0.05, 80.0, 0.0}, {0.1, 30.0, 2e5}, {0.1, 30.0, 1e6}}) {
+        SCOPED_TRACE(fmt::format("v {} m/s, {} deg, spin {} rad/s", v, angle, spin));
+        ParticleState touch = touch_of(k, v, angle);
+        touch.spin = Vector3d(0.0, spin, 0.0);
+        // one body out of the way (5 um behind), so that the episode has blockers
+        const std::vector<TargetGeometry> one = {sphere_at(touch.position - Vector3d(rp + rb + 5e-6, 0.0, 0.0))};
+        const ObliqueResult a = resolve_oblique_impact(k.c, k.target, touch, nullptr, k.sol, one);
+        ASSERT_FALSE(a.blocked) << describe(a);
+        const Vector3d moved = a.exit.position - touch.position;
+        EXPECT_GE(a.max_excursion, moved.norm());
+        EXPECT_LT(a.max_excursion, moved.norm() + 0.1 * rp);  // (a useful bound: not the query's reach)
+        const Vector3d dir = moved.norm() > 0.0 ? Vector3d(moved.normalized()) : Vector3d::UnitX();
+        std::vector<TargetGeometry> two = one;
+        two.push_back(sphere_at(touch.position + dir * (a.max_excursion + (rp + rb) * (1.0 + 1e-6))));
+        const ObliqueResult b = resolve_oblique_impact(k.c, k.target, touch, nullptr, k.sol, two);
+        EXPECT_EQ(b.outcome, a.outcome);
+        EXPECT_EQ(b.exit.position, a.exit.position);
+        EXPECT_EQ(b.exit.velocity, a.exit.velocity);
+        EXPECT_EQ(b.exit.spin, a.exit.spin);
+        EXPECT_EQ(b.stats.rhs_evals, a.stats.rhs_evals);
+        std::printf("[excursion] v %g, %g deg, spin %g: %s, moved %.3g nm, bound %.3g nm\n", v, angle, spin, to_string(a.outcome),
+                    moved.norm() * 1e9, a.max_excursion * 1e9);
+        rolled += a.outcome == ObliqueOutcome::stick_after_roll;
+        rebounds += a.outcome == ObliqueOutcome::rebound;
+    }
+    EXPECT_GT(rolled, 0);
+    EXPECT_GT(rebounds, 0);
+}
+
 // A second body met during the impact itself, before the stick is certain (a crevice): the episode
 // stops the particle against both instead of running on into it (deposition runs overlapped such
 // neighbours by up to 0.02 r_p before); one out of reach changes nothing.

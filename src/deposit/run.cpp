@@ -244,9 +244,11 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         }
         // the bodies a post-stick roll or slide would run into: the fiber and the deposits around
         std::vector<impact::TargetGeometry> blockers;
+        std::size_t blocker_query = 0;
         {
             std::vector<flight::SphereObstacle> near;
             const double reach = on_deposit ? 2.0 * (fr.obstacle.radius + sh.particle.radius) : sh.fiber.radius + 2.0 * sh.particle.radius;
+            blocker_query = index.queries.size();
             index.near_seen(touch.position, reach, near);  // recorded: blockers count for the validity check
             for (const auto& o : near) {
                 if (on_deposit && o.id == fr.obstacle.id) continue;
@@ -258,6 +260,13 @@ void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& fl
         }
         const impact::ObliqueResult r =
             impact::resolve_oblique_impact(setup, target, touch, &load, scene.solver.contact, blockers);
+        // A blocker changed the impact only where the centre came within r_p + r of it (its gap is
+        // read at the steps' ends): for the validity check, the query reached only that far. (Not
+        // without blockers: their presence alone shortens the post-stick model's steps.)
+        if (!blockers.empty()) {
+            double& counted = index.queries[blocker_query].reach;
+            counted = std::min(counted, r.max_excursion + sh.particle.radius);
+        }
         const double impact_seconds = seconds(t1, Clock::now());
         out.impact_s += impact_seconds;
         {

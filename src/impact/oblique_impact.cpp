@@ -383,6 +383,7 @@ struct FullRun {
     bool stick_certain = false;
     bool blocked_in_impact = false;  // a blocker met before the stick was certain
     double max_q = 0.0;
+    double max_excursion = 0.0;  // (L) with blockers: the largest |X| at the states their gaps were checked at
     numerics::Dopri5Stats stats;
     std::int64_t slip_events = 0;
     Modes modes;
@@ -517,6 +518,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         // describe the double collision, and letting it run on overlapped the neighbour (by up to
         // 0.02 r_p: the centre moves ~v_t t_c ~ 30 nm during an impact); such ends are counted.
         {
+            if (!blockers.empty())
+                out.max_excursion = std::max({out.max_excursion, ya.template segment<3>(X).norm(), yb.template segment<3>(X).norm()});
             for (const TargetGeometry& b : blockers) {
                 auto gap = [&](const Vec& yy) {
                     return height_above(b, P.x0 + P.L * yy.template segment<3>(X)) / (P.rp * P.L) - 1.0;
@@ -625,6 +628,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     }
     out.stats = ode.stats();
     out.modes = ode.rhs().m;
+    if (!blockers.empty()) out.max_excursion = std::max(out.max_excursion, out.y.template segment<3>(X).norm());
     return out;
 }
 
@@ -735,6 +739,7 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
         r.stats.slip_events += full.slip_events;
         r.blocked_in_impact = r.blocked_in_impact || full.blocked_in_impact;
         r.stick_certain = r.stick_certain || full.stick_certain;
+        r.max_excursion = std::max(r.max_excursion, full.max_excursion * u.length);
         const Vec& ye = full.y;
         r.max_overlap = std::max(r.max_overlap, Law::overlap(full.max_q) * u.length);
         r.energy.dashpot += (ye[ED] - y[ED]) * E_u;
@@ -767,6 +772,8 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
         const QuasiStaticEnd qs = run_quasi_static(c, target, st, r.contact_time, load, sol,
                                                    std::max(0.0, sol.post_stick_time - r.stats.reduced_time), blockers);
         r.blocked = qs.kind == QuasiStaticEnd::Kind::blocked;
+        if (!blockers.empty())
+            r.max_excursion = std::max(r.max_excursion, (st.position - touch.position).norm() + qs.max_excursion);
         r.stats.reduced_steps += qs.steps;
         r.stats.rhs_evals += qs.rhs_evals;
         r.stats.slip_events += qs.events;

@@ -89,6 +89,9 @@ struct ObliqueResult {
     double slip_distance = 0.0;        // m: path length of gross slip at the contact point
     double roll_angle = 0.0;           // rad: integral of |Omega_r| dt
     double twist_angle = 0.0;          // rad: integral of |Omega_t| dt
+    // m: with blockers, an upper bound of the centre's distance from `touch` at every state their
+    // gaps were checked at (a body farther than this plus the contact distance changed nothing)
+    double max_excursion = 0.0;
     bool stick_certain = false;        // the normal energy fell below the rupture point's
     bool blocked = false;              // the post-stick motion ended against one of the blockers
     bool blocked_in_impact = false;    // ... met already during the impact, before the stick was certain

@@ -405,6 +405,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     auto finish = [&](QuasiStaticEnd::Kind kind, const Vec& yy, const State& e) {
         out.kind = kind;
         out.state.position = target.point + s.rp * yy.segment<3>(P);
+        if (!blockers.empty()) out.max_excursion = std::max(out.max_excursion, (out.state.position - start.position).norm());
         out.state.velocity = yy.segment<3>(V) * vu;
         out.state.spin = yy.segment<3>(W) / s.tr;
         out.time = yy[T] * s.tr;
@@ -483,6 +484,9 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
         }
         if (ode.y()[T] >= t_end) consider(Ev::time, ode.locate(T, t_end));
         // touching another body: the particle comes to rest against both
+        if (!blockers.empty())
+            for (const Vec* yy : {&ode.y_prev(), &ode.y()})
+                out.max_excursion = std::max(out.max_excursion, (target.point + s.rp * yy->segment<3>(P) - start.position).norm());
         for (const TargetGeometry& b : blockers) {
             auto gap = [&](const Vec& yy) { return height_above(b, target.point + s.rp * yy.segment<3>(P)) / s.rp - 1.0; };
             const double g0 = gap(ode.y_prev()), g1 = gap(ode.y());

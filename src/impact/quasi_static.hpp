@@ -21,6 +21,7 @@ struct QuasiStaticEnd {
     double slip_distance = 0.0, roll_angle = 0.0, twist_angle = 0.0;
     double sliding = 0.0, rolling = 0.0, twisting = 0.0, external_work = 0.0;  // J
     double projection_loss = 0.0;  // J: kinetic energy removed by imposing the constraints
+    double max_excursion = 0.0;    // m: with blockers, the centre's largest distance from start where their gaps were checked
     std::int64_t steps = 0, rhs_evals = 0, events = 0;
 };
 
