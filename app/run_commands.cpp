@@ -437,6 +437,13 @@ int run(const RunOptions& o) {
                              o.overrides.empty() ? "" : fmt::format(" with --set {}", fmt::join(o.overrides, " --set ")),
                              scene.injection.count, scene.injection.seed, threads, threads == 1 ? "" : "s")
               << std::flush;
+    // More threads than cores only fly more histories ahead, which a growing deposit makes stale
+    // (3000 default-scene particles on 2 cores: 0.7 s with 2 threads, 1.26 s with 4)
+    if (const unsigned cores = std::thread::hardware_concurrency();
+        scene.deposit.accumulate && cores > 0 && unsigned(threads) > cores)
+        std::cout << fmt::format("NOTE: {} threads on {} cores: an accumulating run gains nothing from threads beyond the "
+                                 "cores and loses time re-flying histories (use --threads 0: all cores)\n",
+                                 threads, cores);
 
     deposit::RunResult r;
     {

@@ -2,6 +2,7 @@
 // input errors before any work, Ctrl-C. Small particle counts (the whole file runs in seconds).
 #include "shell.hpp"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -179,6 +180,19 @@ TEST(RunCli, OutputsDoNotDependOnTheThreadCount) {
             EXPECT_EQ(slurp(fs::path(dirs[0]) / f), slurp(fs::path(dirs[i]) / f)) << f << " differs for " << dirs[i];
         EXPECT_EQ(deterministic(s1), deterministic(summary(dirs[i]))) << dirs[i];
     }
+}
+
+// More threads than cores: said once, before the work (they only fly more histories ahead to be stale).
+TEST(RunCli, MoreThreadsThanCoresAreNoted) {
+    const unsigned cores = std::thread::hardware_concurrency();
+    if (cores == 0) GTEST_SKIP() << "the core count is not known here";
+    const std::string dir = fresh_dir("oversubscribed");
+    const CliRun over = run("run " + scene("default.toml") + kSmall + " --threads " + std::to_string(cores + 1) + " --out " + dir);
+    ASSERT_EQ(over.code, 0) << over.out;
+    EXPECT_NE(over.out.find(fmt::format("NOTE: {} threads on {} cores", cores + 1, cores)), std::string::npos) << over.out;
+    const CliRun fits = run("run " + scene("default.toml") + kSmall + " --threads " + std::to_string(cores) + " --out " + dir);
+    ASSERT_EQ(fits.code, 0) << fits.out;
+    EXPECT_EQ(fits.out.find("threads on"), std::string::npos) << fits.out;
 }
 
 TEST(RunCli, BuiltInDefaultSceneIsScenesDefaultToml) {
