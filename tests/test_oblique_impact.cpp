@@ -690,6 +690,34 @@ TEST(ObliqueImpact, HertzObliqueRebound) {
     }
 }
 
+// Friction only takes energy: without an external load no impact leaves faster than it came, and
+// the sliding, rolling and twisting resistances do no negative work beyond rounding (their
+// springs' stored energy at the exit is ~1e-5 of it). Fast near-normal impacts, where the dashpot
+// alone exceeds the sliding limit at touch, once left with the friction's work at -100 % of the
+// impact energy (a slip entered with its loading rate negative was never re-stuck).
+TEST(ObliqueImpact, FrictionNeverDrivesTheMotion) {
+    int impacts = 0, slips_at_touch = 0;
+    for (const std::string& target : {kFlat, kFiber, kSphere})
+        for (const char* e : {"0.9", "0.7"}) {
+            const Case k = make_case(fmt::format("[contact.damping]\nrestitution = {}\n", e) + sliding(0.3) + rolling(0.01) +
+                                     kTwisting, target);
+            for (double v : {0.5, 2.0, 5.0, 10.0})
+                for (double angle = 0.5; angle <= 20.0; angle += 0.5) {
+                    const ObliqueResult r = resolve_oblique_impact(k.c, k.target, touch_of(k, v, angle), nullptr, k.sol);
+                    const ObliqueEnergy& en = r.energy;
+                    SCOPED_TRACE(fmt::format("{}, e {}, v {} m/s, {} deg: {}", target, e, v, angle, describe(r)));
+                    EXPECT_LE(en.final_kinetic, en.initial_kinetic * (1.0 + 1e-8));
+                    EXPECT_GE(en.sliding, -1e-3 * en.initial_kinetic);
+                    EXPECT_GE(en.rolling, -1e-3 * en.initial_kinetic);
+                    EXPECT_GE(en.twisting, -1e-3 * en.initial_kinetic);
+                    ++impacts;
+                    slips_at_touch += r.stats.slip_events > 0;
+                }
+        }
+    EXPECT_EQ(impacts, 960);
+    EXPECT_GT(slips_at_touch, 100);
+}
+
 // With blockers, an episode bounds where its centre went (max_excursion): a body farther than that
 // plus the contact distance leaves it bit-identical (the deposition run's validity check of
 // parallel histories relies on it), for rebounds and for sticks after a roll.

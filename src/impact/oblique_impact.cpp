@@ -352,6 +352,31 @@ void choose_initial_modes(FullModel<Law>& model, Vec& y) {
         model.m.roll = Spring::slip;
         y.template segment<3>(R) = e.u_r.normalized();
     }
+    // Fix (fast near-normal impacts, e.g. 2 m/s at 4.5 deg on the default scene's fiber: the
+    // friction did -100 % of the impact energy of work, and the particle left spinning at 1.9e6
+    // rad/s): a slip holds only while its trial force grows at least as fast as its limit (the
+    // continuous limit of a time-stepped slider, which resets its spring to f = F_lim u - eta v_s
+    // and sticks in the next step when the trial falls below the limit). A slip entered here --
+    // at touch, where the dashpot alone can exceed the limit while the limit rises fast -- with its
+    // loading rate already negative was never re-stuck (the re-stick is a downward crossing of the
+    // rate) and kept its direction while the slip velocity turned round: the friction drove the
+    // slip. Such a spring is reset to its limit and sticks at once, as the slider does.
+    for (int pass = 0; pass < 3; ++pass) {
+        const Modes& m = model.m;
+        if (m.slide != Spring::slip && m.twist != Spring::slip && m.roll != Spring::slip) break;
+        model.evaluate(y, e, nullptr);
+        bool changed = false;
+        if (m.slide == Spring::slip && e.rate_s < 0.0) {
+            model.m.slide = Spring::stick, y.template segment<3>(S) = e.u_s - e.eta * e.vs, changed = true;
+        }
+        if (m.twist == Spring::slip && e.rate_t < 0.0) {
+            model.m.twist = Spring::stick, y[PHI] = e.u_t - e.eta_Q * e.Om_t, changed = true;
+        }
+        if (m.roll == Spring::slip && e.rate_r < 0.0) {
+            model.m.roll = Spring::stick, y.template segment<3>(R) = e.u_r - e.eta_R * e.Om_r, changed = true;
+        }
+        if (!changed) break;
+    }
 }
 
 // Kinetic energy (translation and spin) of a particle state, J.
