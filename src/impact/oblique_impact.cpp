@@ -150,7 +150,6 @@ struct Eval {
     Vector3d u_s, u_r;
     double u_t;
     double rate_s = 0.0, rate_t = 0.0, rate_r = 0.0;
-    double rate_s_scale = 0.0, rate_t_scale = 0.0, rate_r_scale = 0.0;  // magnitudes of their terms
     Vector3d Fs, Mr;
     double Mt;
     Vector3d acc, alpha_dot;  // dv/dt, dOmega/dt
@@ -267,7 +266,6 @@ struct FullModel {
             if (m.slide == Spring::slip) {
                 const Vector3d du = e.g * (e.k_T * e.vs + e.eta * vs_dot) + deta * e.vs;
                 e.rate_s = xi.dot(du) - dFlim;
-                e.rate_s_scale = std::abs(xi.dot(du)) + std::abs(dFlim);
                 if (f) {
                     // Fix (test_oblique_impact, curved targets): du holds the normal part
                     // eta dvs/ds . n = -g eta vs . ndot of the turning tangent plane, while the
@@ -284,7 +282,6 @@ struct FullModel {
                 const double du = e.g * (e.k_Q * e.Om_t + e.eta_Q * Omt_dot) + deta_Q * e.Om_t;
                 const double dMtc = p.twist_factor * (2.0 * p.A * q * p_n * e.Flim + a * dFlim);
                 e.rate_t = m.twist_sign * du - dMtc;
-                e.rate_t_scale = std::abs(du) + std::abs(dMtc);
             }
             if (m.roll == Spring::slip) {
                 const double dk_R = 12.0 * p.pull_off * q2 * p_n;
@@ -292,7 +289,6 @@ struct FullModel {
                 const Vector3d Omr_dot = e.alpha_dot - Omt_dot * n - e.Om_t * e.ndot;
                 const Vector3d du = e.g * (e.k_R * p.R * e.Om_r + e.eta_R * Omr_dot) + deta_R * e.Om_r;
                 e.rate_r = xr.dot(du) - dk_R * p.theta_c * p.R;
-                e.rate_r_scale = std::abs(xr.dot(du)) + std::abs(dk_R * p.theta_c * p.R);
                 if (f) {
                     const Vector3d perp = du - xr.dot(du) * xr - n.dot(du) * n;  // in-plane only, as for sliding
                     f->template segment<3>(R) = perp / std::max(e.Mrc, 1e-300) - e.g * xr.dot(e.ndot) * n;
