@@ -650,9 +650,12 @@ int sweep(const SweepOptions& o) {
     for (const Axis& a : axes)
         axes_text += fmt::format(" {} ({} value{}: {:g} .. {:g})", a.key, a.values.size(), a.values.size() == 1 ? "" : "s",
                                  a.values.front(), a.values.back());
+    // the points over the threads; threads beyond the points fly each point's histories ahead
     const int workers = int(std::min<std::size_t>(std::size_t(threads), n));
-    std::cout << fmt::format("fiberstick sweep: scene {}; {} point{} over{}; {} particles each; {} thread{}\n", o.scene, n,
-                             n == 1 ? "" : "s", axes_text, scenes.front().injection.count, workers, workers == 1 ? "" : "s")
+    const int per_point = std::max(1, threads / workers);
+    std::cout << fmt::format("fiberstick sweep: scene {}; {} point{} over{}; {} particles each; {} thread{}{}\n", o.scene, n,
+                             n == 1 ? "" : "s", axes_text, scenes.front().injection.count, workers * per_point,
+                             workers * per_point == 1 ? "" : "s", per_point > 1 ? fmt::format(" ({} per point)", per_point) : "")
               << std::flush;
 
     std::vector<std::optional<SweepRow>> rows(n);
@@ -671,7 +674,7 @@ int sweep(const SweepOptions& o) {
                 if (i >= n) return;
                 try {
                     deposit::RunControl control;
-                    control.threads = 1;
+                    control.threads = per_point;
                     control.stop = &g_stop;
                     const deposit::RunResult r = deposit::run_deposition(scenes[i], control);
                     if (!r.failure.empty() && !r.inlet_reached) throw NumericalError(r.failure);

@@ -293,6 +293,14 @@ TEST(SweepCli, RowsInPointOrderForAnyThreadCount) {
     EXPECT_EQ(rows[2].rfind("1,100,", 0), 0u) << rows[2];
     EXPECT_EQ(rows[3].rfind("2,100,", 0), 0u) << rows[3];
     EXPECT_EQ(slurp(fs::path(d1) / "sweep.csv"), slurp(fs::path(d3) / "sweep.csv"));
+    // fewer points than threads: the spare threads fly each point's histories ahead, same rows
+    const std::string e1 = fresh_dir("sweep_one1"), e2 = fresh_dir("sweep_one2");
+    const std::string one = "sweep " + scene("default.toml") + " --vary flow.velocity=1:1:1 --set injection.count=200 --quiet";
+    const CliRun c = run(one + " --threads 1 --out " + e1), d = run(one + " --threads 2 --out " + e2);
+    ASSERT_EQ(c.code, 0) << c.out;
+    ASSERT_EQ(d.code, 0) << d.out;
+    EXPECT_NE(d.out.find("2 threads (2 per point)"), std::string::npos) << d.out;
+    EXPECT_EQ(slurp(fs::path(e1) / "sweep.csv"), slurp(fs::path(e2) / "sweep.csv"));
 }
 
 TEST(SweepCli, BadAxesExitTwoBeforeAnyRun) {
