@@ -21,6 +21,7 @@
 #include <cmath>
 #include <numbers>
 #include <string>
+#include <random>
 #include <vector>
 
 using namespace fiberstick;
@@ -716,6 +717,23 @@ TEST(ObliqueImpact, FrictionNeverDrivesTheMotion) {
         }
     EXPECT_EQ(impacts, 960);
     EXPECT_GT(slips_at_touch, 100);
+    // and with spin at touch (up to 2e6 rad/s about any axis), speeds 0.2-10 m/s, any angle
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (const std::string& target : {kFlat, kFiber, kSphere}) {
+        const Case k = make_case(kDamped + sliding(0.3) + rolling(0.01) + kTwisting, target);
+        for (int n = 0; n < 100; ++n) {
+            const double v = std::pow(10.0, -0.7 + 1.7 * u(rng)), angle = 89.0 * u(rng);
+            Vector3d spin(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5);
+            spin *= 2.0 * std::pow(10.0, 4.0 + 2.3 * u(rng));
+            const ObliqueResult r = resolve_oblique_impact(k.c, k.target, touch_of(k, v, angle, spin), nullptr, k.sol);
+            const ObliqueEnergy& en = r.energy;
+            SCOPED_TRACE(fmt::format("{}, v {} m/s, {} deg, spin ({}, {}, {}): {}", target, v, angle, spin.x(), spin.y(),
+                                     spin.z(), describe(r)));
+            EXPECT_LE(en.final_kinetic, en.initial_kinetic * (1.0 + 1e-8));
+            EXPECT_GE(std::min({en.sliding, en.rolling, en.twisting}), -1e-3 * en.initial_kinetic);
+        }
+    }
 }
 
 // With blockers, an episode bounds where its centre went (max_excursion): a body farther than that
