@@ -1,4 +1,5 @@
-// `fiberstick bench run`: the deposition run's speed on the built-in default scene, one thread:
+// `fiberstick bench run`: the deposition run's speed on the built-in default scene, one thread
+// (and, last, one accumulating run's wall time with every core):
 // particles per second per core and the CPU split between flight (with the deposit index
 // queries), impacts and deposit commits, for the accumulating run and for the clean fiber, at
 // three contact tolerances and with CVODE's root-finding within the bodies' reach
@@ -18,6 +19,7 @@
 #include <fstream>
 #include <iostream>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace fiberstick::app {
@@ -36,13 +38,16 @@ struct Row {
     deposit::Interval eta, h;
     std::int64_t injected = 0;
     deposit::ImpactWorkTable work{};  // the impacts' work by target and outcome
+    int threads = 1;                  // particles_per_second: per wall second with this many threads
 };
 
-Row measure(const std::string& label, const std::vector<std::string>& overrides, int repeat) {
+Row measure(const std::string& label, const std::vector<std::string>& overrides, int repeat, int threads = 1) {
     const Scene scene = load_scene_string(default_scene_text(), "built-in default scene", overrides);
     std::vector<Row> runs;
+    deposit::RunControl control;
+    control.threads = threads;
     for (int i = 0; i < repeat; ++i) {
-        const deposit::RunResult r = deposit::run_deposition(scene);
+        const deposit::RunResult r = deposit::run_deposition(scene, control);
         if (!r.failure.empty() && !r.inlet_reached) throw NumericalError("bench run: " + r.failure);
         const auto& t = r.timings;
         const double n = double(r.counts.injected);
@@ -61,6 +66,7 @@ Row measure(const std::string& label, const std::vector<std::string>& overrides,
             double(t.full_model_steps + t.reduced_model_steps) / double(std::max<std::int64_t>(1, r.counts.impacts));
         row.eta = r.eta, row.h = r.h, row.injected = r.counts.injected;
         row.work = t.impact_work;
+        row.threads = threads;
         runs.push_back(row);
     }
     std::sort(runs.begin(), runs.end(), [](const Row& a, const Row& b) { return a.particles_per_second < b.particles_per_second; });
@@ -87,18 +93,24 @@ int bench_run(const BenchOptions& opt, int repeat) {
                                      rows.back().best_particles_per_second);
         }
     }
+    // and one run's wall time with every core (histories flown ahead, committed in order)
+    if (const int cores = int(std::thread::hardware_concurrency()); cores > 1) {
+        rows.push_back(measure("accumulating", {}, repeat, cores));
+        std::cerr << fmt::format("  accumulating, {} threads: {:.0f} particles per wall second (fastest run {:.0f})\n", cores,
+                                 rows.back().particles_per_second, rows.back().best_particles_per_second);
+    }
     if (!opt.csv.empty()) {
         std::ofstream out(opt.csv);
         if (!out) throw InputError(fmt::format("bench run: cannot write --csv file '{}'", opt.csv));
         out << "deposit,contact_rtol,flight_rtol,particles_per_second,flight_us,queries_us,impact_us,deposit_us,"
                "flights_per_particle,steps_per_flight,impacts_per_particle,steps_per_impact,eta,eta_low,eta_high,h,h_low,h_high,"
-               "approach_steps_per_flight,best_particles_per_second,flight_near\n";
+               "approach_steps_per_flight,best_particles_per_second,flight_near,threads\n";
         for (const Row& r : rows)
-            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{:.6g},{}\n",
+            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{:.6g},{},{}\n",
                                r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.flight_us, r.queries_us,
                                r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight, r.impacts_per_particle,
                                r.steps_per_impact, r.eta.value, r.eta.low, r.eta.high, r.h.value, r.h.low, r.h.high,
-                               r.approach_steps_per_flight, r.best_particles_per_second, r.near);
+                               r.approach_steps_per_flight, r.best_particles_per_second, r.near, r.threads);
     }
     if (opt.json) {
         nlohmann::json j = nlohmann::json::array();
@@ -107,6 +119,7 @@ int bench_run(const BenchOptions& opt, int repeat) {
                          {"contact_rtol", r.contact_rtol},
                          {"flight_rtol", r.flight_rtol},
                          {"flight_near", r.near},
+                         {"threads", r.threads},
                          {"particles_per_second", r.particles_per_second},
                          {"best_particles_per_second", r.best_particles_per_second},
                          {"cpu_us_per_particle",
@@ -133,15 +146,21 @@ int bench_run(const BenchOptions& opt, int repeat) {
                              "contact", "flight", "near", "particles/s", "best", "flight", "queries", "impacts", "deposit", "flights/p",
                              "steps/fl", "approach/fl", "impacts/p", "steps/imp", "eta [95%]", "h");
     for (const Row& r : rows)
+        if (r.threads == 1)
         std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>7} {:>12.0f} {:>8.0f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
                                  r.deposit, r.contact_rtol, r.flight_rtol, r.near, r.particles_per_second, r.best_particles_per_second, r.flight_us, r.queries_us,
                                  r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight,
                                  r.approach_steps_per_flight, r.impacts_per_particle,
                                  r.steps_per_impact, fmt::format("{:.4f} [{:.4f}, {:.4f}]", r.eta.value, r.eta.low, r.eta.high),
                                  r.h.value);
+    for (const Row& r : rows)
+        if (r.threads > 1)
+            std::cout << fmt::format("\none run with every core ({} threads, accumulating, contact rtol {:g}): {:.0f} particles per "
+                                     "wall second (fastest {:.0f}); its outputs are the one-thread run's\n",
+                                     r.threads, r.contact_rtol, r.particles_per_second, r.best_particles_per_second);
     // where the impacts' work goes, at the scene's own settings
     for (const Row& r : rows) {
-        if (r.contact_rtol != 1e-8 || r.near != "dop853") continue;
+        if (r.contact_rtol != 1e-8 || r.near != "dop853" || r.threads != 1) continue;
         std::int64_t evals = 0;
         for (const auto& by_target : r.work)
             for (const deposit::ImpactWork& w : by_target) evals += w.rhs_evals;
