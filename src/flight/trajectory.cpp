@@ -763,17 +763,18 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
         const FlightSystem::Cartesian cb = s.cartesian(y.data());  // at the step's end
         const Eigen::Vector3d &Xa = ca.X, &Xb = cb.X, &Vb = cb.V;
         if (s.obstacles) {
-            // for recorders: where this step compared the particle with the watched spheres
-            if (const ApproachState* ye = near.evaluated_end()) {
+            const double L = path_bound(ca.V, Vb, h);
+            // for recorders: where this step compared the particle with the watched spheres (up to
+            // the internal step's end, beyond the state returned when a root was found inside it)
+            if (const ApproachState* ye = near.evaluated_end(); !ye) {
+                m.index->step_flown(Xa * a, Xb * a, std::numeric_limits<double>::infinity());
+            } else if (near.evaluated_end_time() == t) {
+                m.index->step_flown(Xa * a, Xb * a, L * a);
+            } else {
                 const FlightSystem::Cartesian ce = s.cartesian(ye->data());
                 m.index->step_flown(Xa * a, ce.X * a, path_bound(ca.V, ce.V, near.evaluated_end_time() - t_prev) * a);
-            } else {
-                m.index->step_flown(Xa * a, Xb * a, std::numeric_limits<double>::infinity());
             }
-        }
-        // the range of the query: a step whose path may have left it is flown again
-        if (s.obstacles) {
-            const double L = path_bound(ca.V, Vb, h);
+            // the range of the query: a step whose path may have left it is flown again
             if (0.5 * ((Xa - s.query_point).norm() + (Xb - s.query_point).norm() + L) > safe_range) {
                 // the step may have passed a sphere nobody watched: fly it again from a new query
                 refresh(y_prev.data(), L);
