@@ -507,6 +507,15 @@ int run(const RunOptions& o) {
     j["flight_approach"] = r.flight_approach;
     j["flight_near"] = r.flight_near;
     j["window"] = r.window;
+    j["window_initial"] = r.window_initial;
+    j["window_final"] = r.window_final;
+    {
+        nlohmann::json changes = nlohmann::json::array();
+        for (const auto& ch : r.window_changes) changes.push_back({{"from_particle", ch.from_particle}, {"window", ch.window}});
+        j["window_changes"] = std::move(changes);
+    }
+    j["window_widens"] = !scene.injection.window && scene.injection.widen && scene.deposit.accumulate;
+    j["collision_reach"] = r.collision_reach;
     const flight::BrownianEstimate brownian = flight::brownian_estimate(r.particle, *scene.flow, scene.fiber->diameter);
     j["brownian"] = brownian_json(brownian);
     j["bare_capture_halfwidth"] = r.bare_capture_halfwidth > 0 ? nlohmann::json(r.bare_capture_halfwidth) : nlohmann::json(nullptr);
@@ -543,9 +552,14 @@ int run(const RunOptions& o) {
     else if (r.interrupted)
         fmt::format_to(out, "INTERRUPTED (Ctrl-C): the outputs cover the {} of {} particles finished\n", c.injected,
                        scene.injection.count);
-    fmt::format_to(out, "particle d_p = {:g} um, fiber d_f = {:g} um, flow {} U0 = {:g} m/s; seeding window |y| <= {:.6g} um; flight: {}\n",
+    const std::string window_text =
+        r.window_changes.empty()
+            ? fmt::format("|y| <= {:.6g} um", r.window * um)
+            : fmt::format("|y| <= {:.4g} um widened {} times to {:.4g} um (harmonic mean {:.4g} um)", r.window_initial * um,
+                          r.window_changes.size(), r.window_final * um, r.window * um);
+    fmt::format_to(out, "particle d_p = {:g} um, fiber d_f = {:g} um, flow {} U0 = {:g} m/s; seeding window {}; flight: {}\n",
                    scene.particle.diameter * um, scene.fiber->diameter * um, to_string(scene.flow->model),
-                   scene.flow->velocity, r.window * um,
+                   scene.flow->velocity, window_text,
                    readable_flight_integrators(r.flight_method, r.flight_approach, r.flight_near));
     fmt::format_to(out, "Stokes number Stk = tau U0/d_f = {:.6g}  (St_a = tau U0/a_f = {:.6g}); interception R = d_p/d_f = {:.6g}; "
                         "Reynolds Re = {:.4g}\n",
@@ -574,12 +588,12 @@ int run(const RunOptions& o) {
                    100 * stats.deposit_capture_fraction);
     fmt::format_to(out, "pattern: {}\n  rule: {}\n", deposit::to_string(pattern), deposit::pattern_rule());
     text += brownian_note(brownian, scene.particle.diameter);
-    if (r.bare_capture_halfwidth > 0 && r.bare_capture_halfwidth < 0.05 * r.window)
+    if (r.bare_capture_halfwidth > 0 && r.bare_capture_halfwidth < 0.05 * r.window_initial)
         fmt::format_to(out,
                        "NOTE: the bare fiber catches only |y| <= {:.3g} um of the seeding window |y| <= {:.3g} um ({:.2g}%: the auto "
                        "window adds 0.05 a_f of room for the deposit's growth), so about {:.3g} of the {} particles touch the bare "
                        "fiber; a narrower injection.window (m) gives more contacts per particle (its NOTE says if the deposit outgrows it)\n",
-                       r.bare_capture_halfwidth * um, r.window * um, 100.0 * r.bare_capture_halfwidth / r.window,
+                       r.bare_capture_halfwidth * um, r.window_initial * um, 100.0 * r.bare_capture_halfwidth / r.window_initial,
                        double(c.injected) * r.bare_capture_halfwidth / r.window, c.injected);
     if (r.window_exceeded_at >= 0)
         fmt::format_to(out,
@@ -588,6 +602,14 @@ int run(const RunOptions& o) {
                        "phi and eta are those of the window and the outer deposit is under-fed (a wider injection.window, or "
                        "fewer particles)\n",
                        r.window_exceeded_at, r.window_coverage);
+    const bool widens = !scene.injection.window && scene.injection.widen && scene.deposit.accumulate;
+    if (!widens && scene.deposit.accumulate && r.collision_reach * deposit::kWindowTrigger > 1.0)
+        fmt::format_to(out,
+                       "NOTE: particles collided from as far out as {:.3g} of the seeding window's half-width: the capture zone may "
+                       "reach beyond it, where no particle is injected (inertial particles cross the streamlines towards the "
+                       "fiber), so phi and eta may be those of the window; the auto window (injection.window = \"auto\", "
+                       "injection.widen = true) widens when collisions come this close to its edge\n",
+                       r.collision_reach);
     fmt::format_to(out,
                    "time: {:.3g} s wall for the run ({:.4g} particles/s; CPU: flight {:.3g} s (of which deposit index "
                    "queries {:.3g} s), impacts {:.3g} s, deposit commits {:.3g} s; {} particles re-flown), {:.3g} s in all\n",

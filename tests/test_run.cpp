@@ -127,6 +127,75 @@ TEST(Run, WindowCoverageFollowsTheDeposit) {
     EXPECT_GT(r.window_coverage, 1.0);  // a 3 um window on a 20 um fiber: the deposit outgrows it
 }
 
+// The auto window widens as collisions approach its edge. Each particle stands for the time
+// 1 / w_k of the upstream flux, so phi = collided / (a_f sum_k 1 / w_k): recomputed here from the
+// reported changes. The rule held after every history: a collision from |y| > w / kWindowTrigger
+// widened the window for the next particle.
+TEST(Run, WidenedWindowCountsEachParticleByItsWindow) {
+    const Scene s = scene({"injection.count=400"});
+    const deposit::RunResult r = deposit::run_deposition(s);
+    expect_conserved(r);
+    ASSERT_FALSE(r.window_changes.empty());  // the default scene's deposit outgrows the bare fiber's window
+    EXPECT_EQ(r.window_final, r.window_changes.back().window);
+    double w = r.window_initial, inverse_sum = 0.0;
+    std::size_t next = 0;
+    for (std::size_t k = 0; k < r.particles.size(); ++k) {
+        if (next < r.window_changes.size() && r.window_changes[next].from_particle == std::int64_t(k)) {
+            EXPECT_GT(r.window_changes[next].window, w);
+            w = r.window_changes[next++].window;
+        }
+        const auto& p = r.particles[k];
+        EXPECT_LE(std::abs(p.injection_y), w) << k;
+        inverse_sum += 1.0 / w;
+        if (p.contacts > 0 && std::abs(p.injection_y) * deposit::kWindowTrigger > w) {
+            ASSERT_LT(next, r.window_changes.size()) << "particle " << k << " collided near the edge, the window stayed";
+            EXPECT_EQ(r.window_changes[next].from_particle, std::int64_t(k + 1));
+            EXPECT_GE(r.window_changes[next].window, deposit::kWindowMargin * std::abs(p.injection_y));
+        }
+    }
+    EXPECT_EQ(next, r.window_changes.size());
+    const double a_f = 0.5 * s.fiber->diameter;
+    EXPECT_NEAR(r.window, double(r.particles.size()) / inverse_sum, 1e-12 * r.window);
+    EXPECT_NEAR(r.phi.value, double(r.counts.collided) / (a_f * inverse_sum), 1e-12 * r.phi.value);
+    EXPECT_GT(r.collision_reach, 0.0);
+    EXPECT_LT(r.collision_reach, 1.0);
+    // injection.widen = false keeps the bare fiber's auto window
+    const deposit::RunResult fixed = deposit::run_deposition(scene({"injection.count=100", "injection.widen=false"}));
+    EXPECT_TRUE(fixed.window_changes.empty());
+    EXPECT_EQ(fixed.window, r.window_initial);
+    EXPECT_EQ(fixed.window_final, r.window_initial);
+}
+
+// What the widening is for. A run seeded across a window wide enough for every collision (the
+// outermost came from about 0.6 of it) shows where collisions come from as the deposit grows;
+// replaying the widening rule on its collisions, in order, shows how many a widening window would
+// have missed: those from beyond the window in use. The bare fiber's window alone misses several
+// per cent (more as the deposit grows), the widening one almost none.
+TEST(Run, WideningWindowMissesAlmostNoCollisions) {
+    const double W = 2e-5;  // m
+    const deposit::RunResult wide = deposit::run_deposition(scene({"injection.count=1800", "injection.window=2e-5"}));
+    expect_conserved(wide);
+    EXPECT_LT(wide.collision_reach, 0.8);
+    const Scene s = scene({"injection.count=1"});
+    const double w0 = deposit::run_deposition(s).window_initial, room = 0.05 * 0.5 * s.fiber->diameter;
+    std::int64_t collisions = 0, missed_fixed = 0, missed_widening = 0;
+    double w = w0;
+    for (const auto& p : wide.particles) {
+        if (p.contacts == 0) continue;
+        ++collisions;
+        const double y = std::abs(p.injection_y);
+        missed_fixed += y > w0;
+        if (y > w) ++missed_widening;
+        else w = deposit::widened_window(w, y, room, W);
+    }
+    EXPECT_GT(collisions, 500);
+    EXPECT_GT(double(missed_fixed), 0.02 * double(collisions));
+    EXPECT_LT(double(missed_widening), 0.005 * double(collisions));
+    RecordProperty("collisions", int(collisions));
+    RecordProperty("missed_by_the_bare_fiber_window", int(missed_fixed));
+    RecordProperty("missed_by_the_widening_window", int(missed_widening));
+}
+
 // No adhesion and an elastic contact (no dashpot, no friction): everything bounces off.
 TEST(Run, ElasticWithoutAdhesionGivesHZero) {
     Scene s = scene({"injection.count=300", "particle.surface_energy=0", "fiber.surface_energy=0",
@@ -215,6 +284,13 @@ TEST(Run, AccumulatingRunMatchesSequentialWithThreads) {
             EXPECT_EQ(a.impacts[i].energy.final_kinetic, b.impacts[i].energy.final_kinetic);
         expect_same_work(a, b);  // (stale histories are replaced, not added)
         stale += b.timings.recomputed;
+        ASSERT_EQ(a.window_changes.size(), b.window_changes.size());  // (histories seeded before a widening are stale)
+        for (std::size_t i = 0; i < a.window_changes.size(); ++i) {
+            EXPECT_EQ(a.window_changes[i].from_particle, b.window_changes[i].from_particle);
+            EXPECT_EQ(a.window_changes[i].window, b.window_changes[i].window);
+        }
+        EXPECT_EQ(a.phi.value, b.phi.value);
     }
+    EXPECT_FALSE(a.window_changes.empty());
     EXPECT_GT(stale, 0);  // (the validity check was exercised)
 }

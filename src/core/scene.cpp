@@ -107,6 +107,7 @@ constexpr std::string_view kKeys[] = {
     "injection.count",
     "injection.seed",
     "injection.window",
+    "injection.widen",
     "solver.flight.rtol",
     "solver.flight.atol",
     "solver.flight.max_steps",
@@ -762,6 +763,7 @@ Scene build_scene(const SceneReader& r, std::string source,
     inj.seed = static_cast<std::uint64_t>(
         r.integer("injection.seed", kNonNegative).value_or(static_cast<std::int64_t>(inj.seed)));
     inj.window = read_window(r, inj.window);
+    inj.widen = r.boolean("injection.widen", inj.widen);
     s.deposit.capture = r.choice("deposit.capture", kCaptureRules, s.deposit.capture);
     s.deposit.max_contacts = r.integer("deposit.max_contacts", kCount).value_or(s.deposit.max_contacts);
     s.deposit.accumulate = r.boolean("deposit.accumulate", s.deposit.accumulate);

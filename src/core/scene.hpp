@@ -128,6 +128,9 @@ struct InjectionSpec {
     std::int64_t count = 1000;
     std::uint64_t seed = 1;
     std::optional<double> window;   // half-width of the seeding window, m; nullopt = "auto"
+    // "auto" windows of accumulating runs widen as collisions approach their edge (a given
+    // window stays as given)
+    bool widen = true;
 };
 
 // automatic: dopri5 for the normal two-state episode, dop853 for the full 3-D contact model

@@ -42,6 +42,11 @@ const char* adhesion_parameter_definition() {
            "arXiv:1511.02315)";
 }
 
+double widened_window(double current, double reach, double room, double limit) {
+    if (reach * kWindowTrigger <= current) return current;
+    return std::max(current, std::min(kWindowMargin * reach + room, limit));
+}
+
 bool pulls_off_holder(const Vector3d& impulse, const Vector3d& out_of_holder, double mass, double binding_energy) {
     const double pull = std::max(0.0, impulse.dot(out_of_holder));
     return pull * pull / (2.0 * mass) > binding_energy;
@@ -126,6 +131,7 @@ struct Outcome {
     std::int64_t corrected_contacts = 0;
     double max_correction = 0.0;
     bool inlet_blocked = false;  // the start position lies inside the deposit
+    double window = 0.0;         // the seeding half-width it was injected in, m
     double flight_s = 0.0, impact_s = 0.0;
     std::int64_t flight_steps = 0, flights = 0, approach_steps = 0;
     double query_s = 0.0;  // inside flight_s: the deposit index's queries
@@ -139,19 +145,46 @@ struct Shared {
     flight::ParticleInFlow particle;
     impact::ContactSetup fiber_setup, deposit_setup;
     impact::TargetGeometry fiber;
-    double window = 0.0, length = 0.0, spin_tau = 0.0;
+    double length = 0.0, spin_tau = 0.0;
     // adhesive binding energy 1.542585 F_C delta_C (zero load to rupture) of a deposit on a
     // deposit and on the fiber, J
     double binding_energy = 0.0, fiber_binding_energy = 0.0;
 };
 
-// One particle's whole history against the deposit `dep` (read only).
-void simulate(const Shared& sh, std::int64_t k, flight::TrajectoryIntegrator& flight, const Deposit& dep, Outcome& out) {
+// The seeding window of a run. The auto window of an accumulating run (injection.widen) widens as
+// the captures approach its edge: when a particle collides from |y| > w / kWindowTrigger, or a new
+// deposit's streamline reach passes that, the window becomes kWindowMargin times that |y| plus
+// the auto window's room of 0.05 a_f (at most the inlet's half-width). Particles are seeded
+// uniformly in |y| <= w_k, so particle k stands for a time 1 / w_k of the uniform upstream flux:
+// phi = collided / (a_f sum_k 1 / w_k), the window's harmonic mean in place of the fixed window.
+struct SeedingWindow {
+    double current = 0.0;
+    double limit = 0.0;  // the inlet's half-width
+    double room = 0.0;   // 0.05 a_f
+    bool widens = false;
+    double inverse_sum = 0.0;  // sum of 1 / w_k over the committed particles
+    std::int64_t particles = 0;
+    // Widens for a collision or deposit reaching |y| = reach; true if the window changed.
+    bool widen_for(double reach) {
+        if (!widens) return false;
+        const double w = widened_window(current, reach, room, limit);
+        if (w == current) return false;
+        current = w;
+        return true;
+    }
+};
+
+// One particle's whole history against the deposit `dep` (read only), seeded in |y| <= window.
+void simulate(const Shared& sh, std::int64_t k, double window, flight::TrajectoryIntegrator& flight, const Deposit& dep,
+              Outcome& out) {
     const Scene& scene = *sh.scene;
     const double U = sh.flow->velocity();
     const std::uint64_t seed = scene.injection.seed;
-    // the same psi draw as `fiberstick efficiency`'s Monte Carlo; z from an independent stream
-    const double psi = U * sh.window * (2.0 * flight::counter_uniform(seed, std::uint64_t(k)) - 1.0);
+    // the same psi draw as `fiberstick efficiency`'s Monte Carlo (scaled to the window in use);
+    // z from an independent stream
+    out.window = window;
+    out.end.injection_y = window * (2.0 * flight::counter_uniform(seed, std::uint64_t(k)) - 1.0);
+    const double psi = U * out.end.injection_y;
     const double z = sh.length * flight::counter_uniform(seed ^ 0x9e3779b97f4a7c15ULL, std::uint64_t(k));
     flight::FlightState state = flight::inlet_state(*sh.flow, psi, z);
     {
@@ -394,8 +427,9 @@ double seeding_window(const Scene& scene, const flight::FlowField& flow, flight:
 // first stale history made every thread wait for a round's slowest history: two threads took
 // 3000 particles of the default scene in 1.17 s, now 0.68 s; one thread 1.07 s.)
 template <class Commit>
-void fly_ahead(const Shared& sh, Deposit& dep, std::vector<std::unique_ptr<flight::TrajectoryIntegrator>>& flights,
-               std::int64_t total, const RunControl& control, RunResult& res, Commit& commit) {
+void fly_ahead(const Shared& sh, Deposit& dep, const SeedingWindow& seeding,
+               std::vector<std::unique_ptr<flight::TrajectoryIntegrator>>& flights, std::int64_t total,
+               const RunControl& control, RunResult& res, Commit& commit) {
     struct Slot {
         Outcome o;
         std::size_t snapshot = 0;  // the deposit's size it was flown against
@@ -416,7 +450,7 @@ void fly_ahead(const Shared& sh, Deposit& dep, std::vector<std::unique_ptr<fligh
         const std::size_t before = dep.size();
         while (!finished && !slots.empty() && slots.front().state == Slot::State::flown) {
             Slot& s = slots.front();
-            bool stale = false;
+            bool stale = s.o.window != seeding.current;  // seeded in a window since widened
             for (std::size_t id = s.snapshot; id < dep.size() && !stale; ++id) {
                 const DepositedParticle& d = dep.at(std::int64_t(id));
                 stale = seen_by(s.o, d.position, d.radius, sh);
@@ -457,10 +491,11 @@ void fly_ahead(const Shared& sh, Deposit& dep, std::vector<std::unique_ptr<fligh
             }
             slots[std::size_t(k - front)].state = Slot::State::flying;
             const std::shared_ptr<const Deposit> snapshot = published;
+            const double window = seeding.current;
             lock.unlock();
             Outcome o;
             try {
-                simulate(sh, k, *flights[std::size_t(t)], *snapshot, o);
+                simulate(sh, k, window, *flights[std::size_t(t)], *snapshot, o);
             } catch (...) {
                 o.error = std::current_exception();
             }
@@ -518,11 +553,15 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     for (int t = 0; t < threads; ++t)
         flights.push_back(std::make_unique<flight::TrajectoryIntegrator>(*flow, sh.particle, scene.solver.flight));
     double bare_capture_halfwidth = -1.0;
-    sh.window = seeding_window(scene, *flow, *flights[0], sh.particle, bare_capture_halfwidth);
+    SeedingWindow seeding;
+    seeding.current = seeding_window(scene, *flow, *flights[0], sh.particle, bare_capture_halfwidth);
+    seeding.limit = flow->inlet().y_max * (1.0 - 1e-9);
+    seeding.room = 0.05 * sh.fiber.radius;
+    seeding.widens = !scene.injection.window && scene.injection.widen && scene.deposit.accumulate;
 
     RunResult res;
     res.particle = sh.particle;
-    res.window = sh.window;
+    res.window_initial = seeding.current;
     res.bare_capture_halfwidth = bare_capture_halfwidth;
     res.flight_method = flights[0]->method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams";
     res.flight_approach = flights[0]->approach_method();
@@ -570,7 +609,15 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
                 res.timings.reduced_model_steps += o.work[target][i].reduced_steps;
             }
         ++c.injected;
-        if (o.end.contacts > 0) ++c.collided;
+        seeding.inverse_sum += 1.0 / o.window, ++seeding.particles;
+        // how far out in upstream y this history says the window must reach: its own start if it
+        // collided, and its deposit's streamline reach
+        double reach = 0.0, deposit_reach = 0.0;
+        if (o.end.contacts > 0) {
+            ++c.collided;
+            reach = std::abs(o.end.injection_y);
+            res.collision_reach = std::max(res.collision_reach, reach / o.window);
+        }
         c.impacts += std::int64_t(o.impacts.size());
         for (auto& ev : o.impacts) c.dislodging_hits += ev.dislodging, c.double_contacts += ev.double_contact;
         c.corrected_contacts += o.corrected_contacts;
@@ -592,17 +639,21 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             c.moving_at_time_limit += o.end.moving_at_time_limit;
         } else if (o.deposits) {
             o.end.deposit_id = dep.add(o.rest, sh.particle.radius, o.parent);
-            // the outermost streamline a particle can touch this deposit from, against the
-            // window's: beyond it, particles that would meet the deposit are never injected
+            // the outermost streamline a particle following the streamlines can touch this deposit
+            // from: beyond the window, particles that would meet the deposit are never injected
             const Eigen::Vector2d xy = o.rest.head<2>();
             const double psi = std::abs(sh.flow->stream_function(xy)) +
                                sh.flow->sample(xy).velocity.norm() * 2.0 * sh.particle.radius;
-            const double coverage = psi / (sh.flow->velocity() * sh.window);
-            res.window_coverage = std::max(res.window_coverage, coverage);
-            if (coverage > 1.0 && res.window_exceeded_at < 0) res.window_exceeded_at = k;
+            deposit_reach = psi / sh.flow->velocity();
             if (o.parent < 0) ++c.captured_on_fiber;
             else ++c.captured_on_deposit;
             c.moving_at_time_limit += o.end.moving_at_time_limit;
+        }
+        if (seeding.widen_for(std::max(reach, deposit_reach))) res.window_changes.push_back({k + 1, seeding.current});
+        if (o.deposits && accumulate) {  // against the window the next particles are seeded in
+            const double coverage = deposit_reach / seeding.current;
+            res.window_coverage = std::max(res.window_coverage, coverage);
+            if (coverage > 1.0 && res.window_exceeded_at < 0) res.window_exceeded_at = k;
         }
         for (auto& ev : o.impacts) res.impacts.push_back(std::move(ev));
         res.particles.push_back(o.end);
@@ -616,7 +667,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             }
             Outcome o;
             try {
-                simulate(sh, k, *flights[0], dep, o);
+                simulate(sh, k, seeding.current, *flights[0], dep, o);
             } catch (...) {
                 o.error = std::current_exception();
             }
@@ -627,10 +678,15 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             if (control.progress) control.progress(k + 1, total);
         }
     } else {
-        fly_ahead(sh, dep, flights, total, control, res, commit);
+        fly_ahead(sh, dep, seeding, flights, total, control, res, commit);
     }
-    // phi: collided fraction of the seeded flux, scaled to the fiber's projected width
-    const double scale = sh.window / sh.fiber.radius;  // (2 w) / (2 a_f)
+    // phi: collided fraction of the seeded flux, scaled to the fiber's projected width; a widened
+    // window enters by its harmonic mean over the particles (SeedingWindow)
+    res.window_final = seeding.current;
+    res.window = res.window_changes.empty() || seeding.particles == 0
+                     ? res.window_initial
+                     : double(seeding.particles) / seeding.inverse_sum;
+    const double scale = res.window / sh.fiber.radius;  // (2 w) / (2 a_f)
     res.phi = wilson(c.collided, c.injected, scale);
     res.h = wilson(c.captured, c.collided, 1.0);
     res.h_first_contact = wilson(c.captured_first_contact, c.collided, 1.0);

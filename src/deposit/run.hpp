@@ -63,6 +63,7 @@ struct ParticleEnd {
     int contacts = 0;
     std::int64_t deposit_id = -1;   // captured: its id in the deposit
     bool moving_at_time_limit = false;
+    double injection_y = 0.0;       // its upstream y at injection (psi / U0), m
 };
 
 struct RunCounts {
@@ -114,18 +115,39 @@ struct RunTimings {
     ImpactWorkTable impact_work{};               // the impacts' work by target and outcome
 };
 
+// The auto window widens when a particle collides from |y| > w / kWindowTrigger (or a deposit's
+// streamline reach passes that), to kWindowMargin times that |y| plus 0.05 a_f (run.cpp).
+constexpr double kWindowTrigger = 1.15, kWindowMargin = 1.4;
+// The auto window after a history that needs it to reach |y| = reach (m), with room 0.05 a_f,
+// at most `limit` (the inlet's half-width); `current` if it need not widen.
+double widened_window(double current, double reach, double room, double limit);
+
 struct RunResult {
     RunCounts counts;
     Interval phi, h, eta;                 // collision efficiency, sticking probability, eta = phi h
     Interval h_first_contact;             // captured at the first contact / collided (h counts later contacts too)
-    double window = 0.0;                  // seeding half-width (upstream y), m
+    // Seeding half-width (upstream y), m: the harmonic mean of the particles' windows, so that
+    // phi = collided / injected x window / a_f (each particle stands for a time 1 / window).
+    double window = 0.0;
+    // The auto window widens (scene injection.widen) as captures approach its edge: it starts at
+    // window_initial, ends at window_final, and widens from particle `from_particle` on.
+    double window_initial = 0.0, window_final = 0.0;
+    struct WindowChange {
+        std::int64_t from_particle;
+        double window;  // m
+    };
+    std::vector<WindowChange> window_changes;
+    // The largest |y| at injection of a particle that collided, over its own window (1: the edge).
+    double collision_reach = 0.0;
     // Auto window only: the bare fiber's capture half-width max |psi| / U0 from its limiting
     // trajectories (m of upstream y); the window adds 20 % and 0.05 a_f (room for the deposit's
     // growth), which dominate for small particles. -1: the window was given, or nothing hits.
     double bare_capture_halfwidth = -1.0;
-    // Accumulating runs: the largest stream function |psi| + |u| 2 r_p from which a particle can
-    // touch a deposit, over the window's U0 window (> 1: the deposit has outgrown the window), and
-    // the first particle whose deposit took it above 1 (-1: never).
+    // Accumulating runs: the largest stream function |psi| + |u| 2 r_p from which a particle
+    // following the streamlines can touch a deposit, over U0 times the window then in use (> 1: the
+    // deposit has outgrown the window), and the first particle whose deposit took it above 1 (-1:
+    // never). Inertial particles cross streamlines towards the fiber, so this is a lower bound of
+    // the window the deposit needs; collision_reach measures it.
     double window_coverage = 0.0;
     std::int64_t window_exceeded_at = -1;
     double adhesion_parameter = 0.0;      // Ad = gamma / (rho_p U0^2 r_p)
