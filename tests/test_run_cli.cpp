@@ -106,7 +106,8 @@ TEST(RunCli, WritesAllOutputsWithConsistentCounts) {
     for (const char* k : {"counts", "phi", "h", "eta", "stokes_diameter", "stokes_radius", "interception", "reynolds",
                           "adhesion_parameter", "adhesion_parameter_definition", "deposit", "pattern", "pattern_rule", "models",
                           "approximations", "scene", "overrides", "seed", "threads", "version", "timings", "interrupted",
-                          "flight_method", "window"})
+                          "flight_method", "window", "window_initial", "window_final", "window_changes", "window_widens",
+                          "collision_reach"})
         EXPECT_TRUE(s.contains(k)) << k;
     for (const char* k : {"injected", "collided", "captured", "captured_on_fiber", "captured_on_deposit", "rebounded",
                           "detached", "exited", "lost", "impacts", "dislodging_hits", "moving_at_time_limit"})
@@ -141,7 +142,7 @@ TEST(RunCli, AutoWindowReportsTheBareCaptureWidth) {
     const CliRun small = run("run " + scene("default.toml") + " --set injection.count=40 --set particle.diameter=0.3e-6 --out " + dir);
     ASSERT_EQ(small.code, 0) << small.out;
     const auto s = summary(dir);
-    const double b = s["bare_capture_halfwidth"].get<double>(), w = s["window"].get<double>();
+    const double b = s["bare_capture_halfwidth"].get<double>(), w = s["window_initial"].get<double>();
     const double a_f = s["fiber_radius"].get<double>();
     EXPECT_GT(b, 0.0);
     EXPECT_NEAR(w, 1.2 * b + 0.05 * a_f, 1e-12 * w);  // auto_seeding_window
@@ -159,6 +160,36 @@ TEST(RunCli, AutoWindowReportsTheBareCaptureWidth) {
     const CliRun given = run("run " + scene("default.toml") + " --set injection.count=20 --set injection.window=5e-6 --out " + dir);
     ASSERT_EQ(given.code, 0) << given.out;
     EXPECT_TRUE(summary(dir)["bare_capture_halfwidth"].is_null());
+}
+
+// The widening auto window is reported (each change, the harmonic mean the statistics use); a given
+// window stays, and a NOTE says when collisions come from its outer part.
+TEST(RunCli, WindowWideningIsReported) {
+    const std::string dir = fresh_dir("widening");
+    const CliRun r = run("run " + scene("default.toml") + " --set injection.count=300 --out " + dir);
+    ASSERT_EQ(r.code, 0) << r.out;
+    const auto s = summary(dir);
+    EXPECT_TRUE(s["window_widens"].get<bool>());
+    ASSERT_GE(s["window_changes"].size(), 1u);
+    const double w0 = s["window_initial"].get<double>(), w1 = s["window_final"].get<double>(), w = s["window"].get<double>();
+    EXPECT_GT(w1, w0);
+    EXPECT_GT(w, w0);
+    EXPECT_LT(w, w1);
+    EXPECT_EQ(s["window_changes"].back()["window"].get<double>(), w1);
+    EXPECT_NE(r.out.find("widened"), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find("NOTE: particles collided from as far out"), std::string::npos) << r.out;
+    // a given window as narrow as the bare fiber's capture width: collisions at its edge
+    const CliRun given = run("run " + scene("default.toml") + " --set injection.count=300 --set injection.window=5e-6 --out " + dir);
+    ASSERT_EQ(given.code, 0) << given.out;
+    const auto sg = summary(dir);
+    EXPECT_FALSE(sg["window_widens"].get<bool>());
+    EXPECT_TRUE(sg["window_changes"].empty());
+    EXPECT_EQ(sg["window"].get<double>(), 5e-6);
+    EXPECT_GT(sg["collision_reach"].get<double>(), 0.9);
+    EXPECT_NE(given.out.find("NOTE: particles collided from as far out"), std::string::npos) << given.out;
+    const CliRun bad = run("run " + scene("default.toml") + " --set injection.widen=3 --out " + dir);
+    EXPECT_NE(bad.code, 0);
+    EXPECT_NE(bad.out.find("injection.widen"), std::string::npos) << bad.out;
 }
 
 TEST(RunCli, OutputsDoNotDependOnTheThreadCount) {
