@@ -32,6 +32,9 @@ struct Row {
     double contact_rtol = 0, flight_rtol = 0;
     double particles_per_second = 0;
     double best_particles_per_second = 0;  // the fastest of the repeats (other jobs' load only adds time)
+    // Particles that met the fiber or the deposit, per second (the widening seeding window adds
+    // misses, which raise particles/s and not this), and the run's window over the bare fiber's.
+    double collided_per_second = 0, window_ratio = 1;
     double flight_us = 0, queries_us = 0, impact_us = 0, deposit_us = 0;  // CPU per particle
     double flights_per_particle = 0, steps_per_flight = 0, impacts_per_particle = 0, steps_per_impact = 0;
     double approach_steps_per_flight = 0;  // DOP853's beyond the bodies' reach (steps_per_flight: within it)
@@ -56,6 +59,8 @@ Row measure(const std::string& label, const std::vector<std::string>& overrides,
         row.near = r.flight_near;
         row.contact_rtol = scene.solver.contact.rtol, row.flight_rtol = scene.solver.flight.rtol;
         row.particles_per_second = n / t.total;
+        row.collided_per_second = double(r.counts.collided) / t.total;
+        row.window_ratio = r.window / r.window_initial;
         row.flight_us = 1e6 * (t.flight - t.deposit_queries) / n, row.queries_us = 1e6 * t.deposit_queries / n;
         row.impact_us = 1e6 * t.impact / n, row.deposit_us = 1e6 * t.deposit / n;
         row.flights_per_particle = double(t.flights) / n;
@@ -104,13 +109,14 @@ int bench_run(const BenchOptions& opt, int repeat) {
         if (!out) throw InputError(fmt::format("bench run: cannot write --csv file '{}'", opt.csv));
         out << "deposit,contact_rtol,flight_rtol,particles_per_second,flight_us,queries_us,impact_us,deposit_us,"
                "flights_per_particle,steps_per_flight,impacts_per_particle,steps_per_impact,eta,eta_low,eta_high,h,h_low,h_high,"
-               "approach_steps_per_flight,best_particles_per_second,flight_near,threads\n";
+               "approach_steps_per_flight,best_particles_per_second,flight_near,threads,collided_per_second,window_ratio\n";
         for (const Row& r : rows)
-            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{:.6g},{},{}\n",
+            out << fmt::format("{},{:g},{:g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.6g},{:.6g},{},{},{:.6g},{:.6g}\n",
                                r.deposit, r.contact_rtol, r.flight_rtol, r.particles_per_second, r.flight_us, r.queries_us,
                                r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight, r.impacts_per_particle,
                                r.steps_per_impact, r.eta.value, r.eta.low, r.eta.high, r.h.value, r.h.low, r.h.high,
-                               r.approach_steps_per_flight, r.best_particles_per_second, r.near, r.threads);
+                               r.approach_steps_per_flight, r.best_particles_per_second, r.near, r.threads,
+                               r.collided_per_second, r.window_ratio);
     }
     if (opt.json) {
         nlohmann::json j = nlohmann::json::array();
@@ -122,6 +128,8 @@ int bench_run(const BenchOptions& opt, int repeat) {
                          {"threads", r.threads},
                          {"particles_per_second", r.particles_per_second},
                          {"best_particles_per_second", r.best_particles_per_second},
+                         {"collided_per_second", r.collided_per_second},
+                         {"window_ratio", r.window_ratio},
                          {"cpu_us_per_particle",
                           {{"flight", r.flight_us}, {"deposit_queries", r.queries_us}, {"impacts", r.impact_us}, {"deposit", r.deposit_us}}},
                          {"flights_per_particle", r.flights_per_particle},
@@ -140,15 +148,18 @@ int bench_run(const BenchOptions& opt, int repeat) {
         "fastest of them; the machine is shared and other jobs' load only adds time); CPU microseconds per injected\n"
         "particle (flight without / with the deposit index queries, impacts, deposit commits); near: the flight's\n"
         "integrator within the bodies' reach (solver.flight.near), steps/fl its steps per flight, approach/fl DOP853's\n"
-        "beyond that reach.\n\n",
+        "beyond that reach; collided/s: the particles that met the fiber or the deposit, per second (the auto\n"
+        "window widens with the deposit, by the factor `window` (harmonic mean over the bare fiber's), and its extra\n"
+        "misses raise particles/s, not collided/s).\n\n",
         rows.front().injected, repeat);
-    std::cout << fmt::format("{:>13} {:>8} {:>8} {:>7} {:>12} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>10} {:>9} {:>10}  {:<30} {}\n", "deposit",
-                             "contact", "flight", "near", "particles/s", "best", "flight", "queries", "impacts", "deposit", "flights/p",
+    std::cout << fmt::format("{:>13} {:>8} {:>8} {:>7} {:>12} {:>8} {:>11} {:>7} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>10} {:>9} {:>10}  {:<30} {}\n", "deposit",
+                             "contact", "flight", "near", "particles/s", "best", "collided/s", "window", "flight", "queries", "impacts", "deposit", "flights/p",
                              "steps/fl", "approach/fl", "impacts/p", "steps/imp", "eta [95%]", "h");
     for (const Row& r : rows)
         if (r.threads == 1)
-        std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>7} {:>12.0f} {:>8.0f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
-                                 r.deposit, r.contact_rtol, r.flight_rtol, r.near, r.particles_per_second, r.best_particles_per_second, r.flight_us, r.queries_us,
+        std::cout << fmt::format("{:>13} {:>8.0e} {:>8.0e} {:>7} {:>12.0f} {:>8.0f} {:>11.0f} {:>7.3f} {:>8.1f} {:>8.1f} {:>8.1f} {:>8.1f} {:>9.2f} {:>10.1f} {:>10.1f} {:>9.2f} {:>10.1f}  {:<30} {:.4f}\n",
+                                 r.deposit, r.contact_rtol, r.flight_rtol, r.near, r.particles_per_second, r.best_particles_per_second,
+                                 r.collided_per_second, r.window_ratio, r.flight_us, r.queries_us,
                                  r.impact_us, r.deposit_us, r.flights_per_particle, r.steps_per_flight,
                                  r.approach_steps_per_flight, r.impacts_per_particle,
                                  r.steps_per_impact, fmt::format("{:.4f} [{:.4f}, {:.4f}]", r.eta.value, r.eta.low, r.eta.high),
@@ -156,8 +167,9 @@ int bench_run(const BenchOptions& opt, int repeat) {
     for (const Row& r : rows)
         if (r.threads > 1)
             std::cout << fmt::format("\none run with every core ({} threads, accumulating, contact rtol {:g}): {:.0f} particles per "
-                                     "wall second (fastest {:.0f}); its outputs are the one-thread run's\n",
-                                     r.threads, r.contact_rtol, r.particles_per_second, r.best_particles_per_second);
+                                     "wall second (fastest {:.0f}; {:.0f} collided); its outputs are the one-thread run's\n",
+                                     r.threads, r.contact_rtol, r.particles_per_second, r.best_particles_per_second,
+                                     r.collided_per_second);
     // where the impacts' work goes, at the scene's own settings
     for (const Row& r : rows) {
         if (r.contact_rtol != 1e-8 || r.near != "dop853" || r.threads != 1) continue;
@@ -180,7 +192,8 @@ int bench_run(const BenchOptions& opt, int repeat) {
                                          double(w.slip_events) / n);
             }
     }
-    std::cout << "\ntarget (issue 6): 10,000 particles/s per core on the default scene.\n";
+    std::cout << "\ntarget (issue 6): 10,000 particles/s per core on the default scene (with the bare fiber's window, as the\n"
+                 "target was set: particles/s / window on the accumulating rows).\n";
     return 0;
 }
 

@@ -454,7 +454,7 @@ int run(const RunOptions& o) {
         control.stop = &g_stop;
         control.progress = [&](std::int64_t done, std::int64_t total) { progress.update(done, total); };
         r = deposit::run_deposition(scene, control);
-        progress.finish(r.counts.injected, scene.injection.count, r.interrupted);
+        progress.finish(r.counts.injected, r.loading_reached ? r.counts.injected : scene.injection.count, r.interrupted);
     }
     if (!r.deposit) r.deposit = empty_deposit(scene);
     const double wall = seconds_since(t0);
@@ -516,6 +516,8 @@ int run(const RunOptions& o) {
     }
     j["window_widens"] = !scene.injection.window && scene.injection.widen && scene.deposit.accumulate;
     j["collision_reach"] = r.collision_reach;
+    j["projected_count"] = r.projected_count;
+    j["loading_reached"] = r.loading_reached;
     const flight::BrownianEstimate brownian = flight::brownian_estimate(r.particle, *scene.flow, scene.fiber->diameter);
     j["brownian"] = brownian_json(brownian);
     j["bare_capture_halfwidth"] = r.bare_capture_halfwidth > 0 ? nlohmann::json(r.bare_capture_halfwidth) : nlohmann::json(nullptr);
@@ -573,6 +575,13 @@ int run(const RunOptions& o) {
                    "{} double contacts (stopped against both bodies)\n",
                    c.injected, c.collided, c.captured, c.captured_on_fiber, c.captured_on_deposit, c.rebounded, c.detached,
                    c.exited, c.lost, c.impacts, c.dislodging_hits, c.moving_at_time_limit, c.double_contacts);
+    fmt::format_to(out, "loading: {:.6g} particles through the fiber's projected width 2 a_f{}\n", r.projected_count,
+                   r.loading_reached ? fmt::format(" (the run stopped there: injection.projected_count = {:g})",
+                                                   *scene.injection.projected_count)
+                   : scene.injection.projected_count
+                       ? fmt::format(" (injection.projected_count = {:g} not reached within injection.count = {})",
+                                     *scene.injection.projected_count, scene.injection.count)
+                       : std::string());
     fmt::format_to(out,
                    "collision efficiency   phi = {}\nsticking probability   h   = {}\n"
                    "  at the first contact h_1 = {}\nsingle-fiber efficiency eta = phi h = {}\n",

@@ -166,6 +166,36 @@ TEST(Run, WidenedWindowCountsEachParticleByItsWindow) {
     EXPECT_EQ(fixed.window_final, r.window_initial);
 }
 
+// injection.projected_count: the run stops at the first particle whose loading a_f sum 1/w_k
+// reaches it (injection.count the cap), the same with threads; without it the loading is reported.
+TEST(Run, LoadingStopsTheRunWhereItIsReached) {
+    const Scene s = scene({"injection.count=2000", "injection.projected_count=300"});
+    const deposit::RunResult r = deposit::run_deposition(s);
+    expect_conserved(r);
+    EXPECT_TRUE(r.loading_reached);
+    EXPECT_FALSE(r.interrupted);
+    EXPECT_TRUE(r.failure.empty());
+    EXPECT_GE(r.projected_count, 300.0);
+    const double a_f = 0.5 * s.fiber->diameter;
+    // one particle fewer stays below: the loading of the first N - 1 particles
+    const double last = a_f / r.window_final;  // (the last particle's share: the window it was seeded in)
+    EXPECT_LT(r.projected_count - last, 300.0);
+    EXPECT_LT(r.counts.injected, 2000);
+    EXPECT_NEAR(r.projected_count, double(r.counts.injected) * a_f / r.window, 1e-9 * r.projected_count);
+    deposit::RunControl two;
+    two.threads = 2;
+    const deposit::RunResult b = deposit::run_deposition(s, two);
+    EXPECT_EQ(b.counts.injected, r.counts.injected);
+    EXPECT_EQ(b.counts.captured, r.counts.captured);
+    EXPECT_EQ(b.projected_count, r.projected_count);
+    EXPECT_TRUE(b.loading_reached);
+    // the cap comes first
+    const deposit::RunResult capped = deposit::run_deposition(scene({"injection.count=100", "injection.projected_count=300"}));
+    EXPECT_FALSE(capped.loading_reached);
+    EXPECT_EQ(capped.counts.injected, 100);
+    EXPECT_LT(capped.projected_count, 300.0);
+}
+
 // What the widening is for. A run seeded across a window wide enough for every collision (the
 // outermost came from about 0.6 of it) shows where collisions come from as the deposit grows;
 // replaying the widening rule on its collisions, in order, shows how many a widening window would

@@ -107,7 +107,7 @@ TEST(RunCli, WritesAllOutputsWithConsistentCounts) {
                           "adhesion_parameter", "adhesion_parameter_definition", "deposit", "pattern", "pattern_rule", "models",
                           "approximations", "scene", "overrides", "seed", "threads", "version", "timings", "interrupted",
                           "flight_method", "window", "window_initial", "window_final", "window_changes", "window_widens",
-                          "collision_reach"})
+                          "collision_reach", "projected_count", "loading_reached"})
         EXPECT_TRUE(s.contains(k)) << k;
     for (const char* k : {"injected", "collided", "captured", "captured_on_fiber", "captured_on_deposit", "rebounded",
                           "detached", "exited", "lost", "impacts", "dislodging_hits", "moving_at_time_limit"})
@@ -187,6 +187,14 @@ TEST(RunCli, WindowWideningIsReported) {
     EXPECT_EQ(sg["window"].get<double>(), 5e-6);
     EXPECT_GT(sg["collision_reach"].get<double>(), 0.9);
     EXPECT_NE(given.out.find("NOTE: particles collided from as far out"), std::string::npos) << given.out;
+    const CliRun loaded = run("run " + scene("default.toml") + " --set injection.count=300 --set injection.projected_count=100 --out " + dir);
+    ASSERT_EQ(loaded.code, 0) << loaded.out;
+    EXPECT_TRUE(summary(dir)["loading_reached"].get<bool>());
+    EXPECT_NE(loaded.out.find("the run stopped there: injection.projected_count = 100"), std::string::npos) << loaded.out;
+    EXPECT_EQ(loaded.out.find("interrupted"), std::string::npos) << loaded.out;
+    const CliRun bad_loading = run("run " + scene("default.toml") + " --set injection.projected_count=0 --out " + dir);
+    EXPECT_NE(bad_loading.code, 0);
+    EXPECT_NE(bad_loading.out.find("injection.projected_count"), std::string::npos) << bad_loading.out;
     const CliRun bad = run("run " + scene("default.toml") + " --set injection.widen=3 --out " + dir);
     EXPECT_NE(bad.code, 0);
     EXPECT_NE(bad.out.find("injection.widen"), std::string::npos) << bad.out;

@@ -108,6 +108,7 @@ constexpr std::string_view kKeys[] = {
     "injection.seed",
     "injection.window",
     "injection.widen",
+    "injection.projected_count",
     "solver.flight.rtol",
     "solver.flight.atol",
     "solver.flight.max_steps",
@@ -764,6 +765,7 @@ Scene build_scene(const SceneReader& r, std::string source,
         r.integer("injection.seed", kNonNegative).value_or(static_cast<std::int64_t>(inj.seed)));
     inj.window = read_window(r, inj.window);
     inj.widen = r.boolean("injection.widen", inj.widen);
+    if (const auto pc = r.number("injection.projected_count", kCount)) inj.projected_count = *pc;
     s.deposit.capture = r.choice("deposit.capture", kCaptureRules, s.deposit.capture);
     s.deposit.max_contacts = r.integer("deposit.max_contacts", kCount).value_or(s.deposit.max_contacts);
     s.deposit.accumulate = r.boolean("deposit.accumulate", s.deposit.accumulate);

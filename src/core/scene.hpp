@@ -131,6 +131,10 @@ struct InjectionSpec {
     // "auto" windows of accumulating runs widen as collisions approach their edge (a given
     // window stays as given)
     bool widen = true;
+    // The loading to stop at: the particles the upstream flux carries through the fiber's projected
+    // width 2 a_f (a_f sum_k 1 / w_k over the injected particles k; N a_f / w for a fixed window).
+    // `count` stays the cap. nullopt: stop at `count`.
+    std::optional<double> projected_count;
 };
 
 // automatic: dopri5 for the normal two-state episode, dop853 for the full 3-D contact model

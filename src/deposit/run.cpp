@@ -426,10 +426,10 @@ double seeding_window(const Scene& scene, const flight::FlowField& flow, flight:
 // sequential one, so the results do not depend on the threads. (Batches committed up to their
 // first stale history made every thread wait for a round's slowest history: two threads took
 // 3000 particles of the default scene in 1.17 s, now 0.68 s; one thread 1.07 s.)
-template <class Commit>
+template <class Commit, class Expected>
 void fly_ahead(const Shared& sh, Deposit& dep, const SeedingWindow& seeding,
                std::vector<std::unique_ptr<flight::TrajectoryIntegrator>>& flights, std::int64_t total,
-               const RunControl& control, RunResult& res, Commit& commit) {
+               const RunControl& control, RunResult& res, Commit& commit, const Expected& expected_total) {
     struct Slot {
         Outcome o;
         std::size_t snapshot = 0;  // the deposit's size it was flown against
@@ -467,7 +467,7 @@ void fly_ahead(const Shared& sh, Deposit& dep, const SeedingWindow& seeding,
         }
         if (dep.size() != before) published = std::make_shared<const Deposit>(dep.copy_without_contacts());
         res.timings.deposit += seconds(tc, Clock::now());
-        if (control.progress) control.progress(front, total);
+        if (control.progress) control.progress(front, expected_total());
     };
     auto work = [&](int t) {
         std::unique_lock lock(mu);
@@ -657,7 +657,20 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
         }
         for (auto& ev : o.impacts) res.impacts.push_back(std::move(ev));
         res.particles.push_back(o.end);
+        if (scene.injection.projected_count && sh.fiber.radius * seeding.inverse_sum >= *scene.injection.projected_count) {
+            res.loading_reached = true;  // the loading asked for: a normal end
+            return false;
+        }
         return true;
+    };
+    // the particles the run will take, for the progress: the cap, or with a loading to reach, the
+    // committed ones scaled by the loading still to come (at most the cap)
+    auto expected_total = [&]() -> std::int64_t {
+        const auto& target = scene.injection.projected_count;
+        const double loading = sh.fiber.radius * seeding.inverse_sum;
+        if (!target || loading <= 0.0) return total;
+        const double n = std::ceil(double(seeding.particles) * *target / loading);
+        return std::clamp(std::int64_t(n), seeding.particles, total);
     };
     if (threads == 1) {
         for (std::int64_t k = 0; k < total; ++k) {
@@ -675,14 +688,15 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
             const bool go_on = commit(o, k);
             res.timings.deposit += seconds(tc, Clock::now());
             if (!go_on) break;
-            if (control.progress) control.progress(k + 1, total);
+            if (control.progress) control.progress(k + 1, expected_total());
         }
     } else {
-        fly_ahead(sh, dep, seeding, flights, total, control, res, commit);
+        fly_ahead(sh, dep, seeding, flights, total, control, res, commit, expected_total);
     }
     // phi: collided fraction of the seeded flux, scaled to the fiber's projected width; a widened
     // window enters by its harmonic mean over the particles (SeedingWindow)
     res.window_final = seeding.current;
+    res.projected_count = sh.fiber.radius * seeding.inverse_sum;
     res.window = res.window_changes.empty() || seeding.particles == 0
                      ? res.window_initial
                      : double(seeding.particles) / seeding.inverse_sum;

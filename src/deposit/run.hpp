@@ -139,6 +139,10 @@ struct RunResult {
     std::vector<WindowChange> window_changes;
     // The largest |y| at injection of a particle that collided, over its own window (1: the edge).
     double collision_reach = 0.0;
+    // The loading: the particles the upstream flux carried through the fiber's projected width
+    // (a_f sum_k 1 / w_k), and whether the run stopped on reaching injection.projected_count.
+    double projected_count = 0.0;
+    bool loading_reached = false;
     // Auto window only: the bare fiber's capture half-width max |psi| / U0 from its limiting
     // trajectories (m of upstream y); the window adds 20 % and 0.05 a_f (room for the deposit's
     // growth), which dominate for small particles. -1: the window was given, or nothing hits.

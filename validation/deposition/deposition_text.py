@@ -208,6 +208,8 @@ def texts(eta_rows, peaks, had_rows, fits, pat_rows, out, fi=None):
     missing = [c for c in ("windward_layer", "sparse_bounce_limited", "side_interception", "dendrite_chains")
                if c not in classes]
     stopped = [r for r in pat_rows if r["failed"]]
+    small = [r for r in pat_rows if r["d_p"] == min(x["d_p"] for x in pat_rows)]
+    big = [r for r in pat_rows if r["d_p"] == max(x["d_p"] for x in pat_rows)]
 
     def where(c):
         rs = [r for r in classes.get(c, []) if not r["failed"]]
@@ -226,13 +228,14 @@ def texts(eta_rows, peaks, had_rows, fits, pat_rows, out, fi=None):
         ". Where they sit (completed runs only):\n\n" + "\n".join(lines) + "\n\n"
         "Read with the table, the map is ordered by both numbers, as the study says. Ad decides whether "
         "particles stay (the class follows h, and h follows Ad with the St dependence of part 3): below h = 0.1 "
-        "the deposit is sparse (bounce-limited) or empty. St decides where and on what they land once they "
-        "stay: at small Stk (1–2 µm particles, Stk ≤ 0.7) the particles follow the streamlines round the "
-        "fiber and the deposits' tips intercept them, so most captures are on deposits and chains grow "
+        "the deposit is sparse (bounce-limited) or empty. St decides how many particles arrive at the same "
+        "loading and where they land: at the smallest Stk (1 µm, Stk 0.19) few particles reach the fiber "
+        f"(η ≈ {g3(max(r['eta'] for r in small))}), so the deposit stays a sparse layer of single particles on the "
+        "windward face whatever Ad (windward_layer); at Stk 0.7–10 with strong adhesion most captures are on "
+        "deposits and chains grow "
         f"(dendrite_chains: fraction on deposits {'–'.join(stat('dendrite_chains', 'deposit_fraction'))}, mean chain "
-        f"{'–'.join(stat('dendrite_chains', 'chain'))}); at larger Stk with strong adhesion (and at Stk 0.7 "
-        "with weaker adhesion, where fewer tip contacts hold) the particles impact head-on and cover the "
-        "windward face more evenly (windward_layer: front fraction "
+        f"{'–'.join(stat('dendrite_chains', 'chain'))}); with weaker adhesion fewer tip contacts hold and the "
+        "windward face is covered more evenly (windward_layer: front fraction "
         f"{'–'.join(stat('windward_layer', 'front'))}, shorter chains); at Stk 2–5 with intermediate adhesion "
         "the head-on impacts (the largest normal speed) rebound while the grazing impacts at the sides, with "
         "v_n = v cos θ small, stick (side_interception: side fraction "
@@ -241,11 +244,12 @@ def texts(eta_rows, peaks, had_rows, fits, pat_rows, out, fi=None):
         "The study reports four patterns identified by Ad and St, and the map has four non-empty classes "
         "arranged by Ad and St; but the study's names and boundaries were not recovered (deposition.md §1), "
         "so whether they are its four patterns cannot be checked: **partly reproduced**. The classes also "
-        "depend on the dose (a larger dose turns more runs into dendrite_chains) and rest on small counts "
-        "at the large particles (48–101 injected)."
-        + (f" {len(stopped)} run(s) stopped early at an engine failure (red rings; their class is from the "
-           "particles before the failure, not used for the pictures): " + "; ".join(
-               f"d_p {r['d_p'] * 1e6:g} µm, γ {r['gamma']} after {r['injected']} of {r['planned']} "
+        "depend on the dose (a larger dose turns more runs into dendrite_chains; at a dose of 1 the "
+        "side_interception point falls below h = 0.1) and rest on small counts at the large particles "
+        f"({min(r['injected'] for r in big)}–{max(r['injected'] for r in big)} injected at {big[0]['d_p'] * 1e6:g} µm)."
+        + (f" {len(stopped)} run(s) stopped early (red rings; their class is from the particles before the "
+           "stop, not used for the pictures): " + "; ".join(
+               f"d_p {r['d_p'] * 1e6:g} µm, γ {r['gamma']} after {r['injected']} injected "
                f"(`{r['failure'].split(';')[0].split(': ', 1)[-1]}`)" for r in stopped)
            + "." if stopped else ""))
 
