@@ -392,6 +392,7 @@ struct SweepRow {
     deposit::Interval eta, phi, h, h_first_contact;
     double stokes_diameter = 0, stokes_radius = 0, adhesion_parameter = 0, interception = 0, reynolds = 0;
     std::string pattern;
+    double projected_count = 0, window = 0;  // the loading and the seeding window (harmonic mean), m
 };
 
 std::string sweep_csv(const std::vector<Axis>& axes, const std::vector<std::vector<double>>& points,
@@ -400,17 +401,18 @@ std::string sweep_csv(const std::vector<Axis>& axes, const std::vector<std::vect
     for (const Axis& a : axes) out += a.key + ",";
     out += "injected,collided,captured,eta,eta_low,eta_high,phi,phi_low,phi_high,h,h_low,h_high,stokes_diameter,"
            "stokes_radius,adhesion_parameter,interception,reynolds,pattern,h_first_contact,h_first_contact_low,"
-           "h_first_contact_high\n";
+           "h_first_contact_high,projected_count,window\n";
     auto it = std::back_inserter(out);
     for (std::size_t i = 0; i < rows.size(); ++i) {
         if (!rows[i]) continue;
         const SweepRow& r = *rows[i];
         for (double v : points[i]) fmt::format_to(it, "{},", csv_number(v));
-        fmt::format_to(it, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.counts.injected, r.counts.collided,
+        fmt::format_to(it, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.counts.injected, r.counts.collided,
                        r.counts.captured, csv_number(r.eta.value), csv_number(r.eta.low), csv_number(r.eta.high), csv_number(r.phi.value),
                        csv_number(r.phi.low), csv_number(r.phi.high), csv_number(r.h.value), csv_number(r.h.low), csv_number(r.h.high), csv_number(r.stokes_diameter),
                        csv_number(r.stokes_radius), csv_number(r.adhesion_parameter), csv_number(r.interception), csv_number(r.reynolds), r.pattern,
-                       csv_number(r.h_first_contact.value), csv_number(r.h_first_contact.low), csv_number(r.h_first_contact.high));
+                       csv_number(r.h_first_contact.value), csv_number(r.h_first_contact.low), csv_number(r.h_first_contact.high),
+                       csv_number(r.projected_count), csv_number(r.window));
     }
     return out;
 }
@@ -716,6 +718,7 @@ int sweep(const SweepOptions& o) {
                         row.phi = r.phi;
                         row.h = r.h;
                         row.h_first_contact = r.h_first_contact;
+                        row.projected_count = r.projected_count, row.window = r.window;
                         row.stokes_diameter = r.particle.stokes_diameter;
                         row.stokes_radius = r.particle.stokes_radius;
                         row.adhesion_parameter = r.adhesion_parameter;

@@ -327,7 +327,7 @@ TEST(SweepCli, RowsInPointOrderForAnyThreadCount) {
     EXPECT_EQ(rows[0],
               "flow.velocity,injected,collided,captured,eta,eta_low,eta_high,phi,phi_low,phi_high,h,h_low,h_high,"
               "stokes_diameter,stokes_radius,adhesion_parameter,interception,reynolds,pattern,h_first_contact,"
-              "h_first_contact_low,h_first_contact_high");
+              "h_first_contact_low,h_first_contact_high,projected_count,window");
     EXPECT_EQ(rows[1].rfind("0.5,100,", 0), 0u) << rows[1];
     EXPECT_EQ(rows[2].rfind("1,100,", 0), 0u) << rows[2];
     EXPECT_EQ(rows[3].rfind("2,100,", 0), 0u) << rows[3];
