@@ -312,6 +312,20 @@ std::string impacts_csv(const std::vector<deposit::ImpactEvent>& events) {
     return out;
 }
 
+// One row per injected particle, in order: where it was seeded (in the window it was seeded in),
+// how its history ended, and its contacts.
+std::string particles_csv(const std::vector<deposit::ParticleEnd>& particles) {
+    std::string out = "particle,injection_y,injection_z,window,fate,contacts,deposit_id,moving_at_time_limit\n";
+    out.reserve(out.size() + particles.size() * 80);
+    auto it = std::back_inserter(out);
+    for (std::size_t k = 0; k < particles.size(); ++k) {
+        const deposit::ParticleEnd& p = particles[k];
+        fmt::format_to(it, "{},{},{},{},{},{},{},{}\n", k, csv_number(p.injection_y), csv_number(p.injection_z), csv_number(p.window),
+                       deposit::to_string(p.fate), p.contacts, p.deposit_id, p.moving_at_time_limit ? 1 : 0);
+    }
+    return out;
+}
+
 void write_output(const fs::path& path, const std::string& contents) {
     try {
         deposit::write_file_atomically(path, contents);
@@ -536,6 +550,7 @@ int run(const RunOptions& o) {
     const std::vector<std::pair<std::string, std::string>> files = {
         {"summary.json", j.dump(2) + "\n"},
         {"impacts.csv", impacts_csv(r.impacts)},
+        {"particles.csv", particles_csv(r.particles)},
         {"deposit.csv", deposit::deposit_csv(dep)},
         {"deposit.vtp", deposit::deposit_vtp(dep, rf, length)},
         {"deposit_axial.svg", deposit::svg_axial_view(dep, rf)},

@@ -17,6 +17,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -89,6 +90,28 @@ void expect_consistent(const nlohmann::json& s, const std::string& dir) {
     const auto imp = lines(fs::path(dir) / "impacts.csv");
     ASSERT_FALSE(imp.empty());
     EXPECT_EQ(std::int64_t(imp.size()) - 1, n("impacts"));
+    // particles.csv: a header and one row per injected particle, in order, with the summary's fates and
+    // the loading a_f sum 1/w_k recomputed from the windows
+    const auto par = lines(fs::path(dir) / "particles.csv");
+    ASSERT_EQ(std::int64_t(par.size()) - 1, n("injected"));
+    EXPECT_EQ(par[0], "particle,injection_y,injection_z,window,fate,contacts,deposit_id,moving_at_time_limit");
+    std::map<std::string, std::int64_t> fates;
+    double inverse_sum = 0.0;
+    for (std::size_t i = 1; i < par.size(); ++i) {
+        std::vector<std::string> f;
+        std::stringstream ss(par[i]);
+        for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+        ASSERT_EQ(f.size(), 8u) << par[i];
+        EXPECT_EQ(std::stoll(f[0]), std::int64_t(i - 1));
+        const double y = std::stod(f[1]), w = std::stod(f[3]);
+        EXPECT_LE(std::abs(y), w) << par[i];
+        inverse_sum += 1.0 / w;
+        ++fates[f[4]];
+        EXPECT_EQ(f[6] != "-1", f[4] == "captured") << par[i];
+    }
+    for (const char* k : {"captured", "rebounded", "detached", "exited", "lost"}) EXPECT_EQ(fates[k], n(k)) << k;
+    const double a_f = s["fiber_radius"].get<double>();
+    EXPECT_NEAR(s["projected_count"].get<double>(), a_f * inverse_sum, 1e-9 * a_f * inverse_sum);
 }
 
 }  // namespace
@@ -97,7 +120,7 @@ TEST(RunCli, WritesAllOutputsWithConsistentCounts) {
     const std::string dir = fresh_dir("outputs") + "/nested/run";  // parents are created
     const CliRun r = run("run " + scene("default.toml") + kSmall + " --out " + dir);
     ASSERT_EQ(r.code, 0) << r.out;
-    for (const char* f : {"summary.json", "impacts.csv", "deposit.csv", "deposit.vtp", "deposit_axial.svg",
+    for (const char* f : {"summary.json", "impacts.csv", "particles.csv", "deposit.csv", "deposit.vtp", "deposit_axial.svg",
                           "deposit_upstream.svg", "angular_distribution.svg"})
         EXPECT_TRUE(fs::is_regular_file(fs::path(dir) / f)) << f;
     for (const auto& e : fs::directory_iterator(dir))  // no temporaries or probe left behind

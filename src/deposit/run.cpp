@@ -131,7 +131,6 @@ struct Outcome {
     std::int64_t corrected_contacts = 0;
     double max_correction = 0.0;
     bool inlet_blocked = false;  // the start position lies inside the deposit
-    double window = 0.0;         // the seeding half-width it was injected in, m
     double flight_s = 0.0, impact_s = 0.0;
     std::int64_t flight_steps = 0, flights = 0, approach_steps = 0;
     double query_s = 0.0;  // inside flight_s: the deposit index's queries
@@ -182,10 +181,11 @@ void simulate(const Shared& sh, std::int64_t k, double window, flight::Trajector
     const std::uint64_t seed = scene.injection.seed;
     // the same psi draw as `fiberstick efficiency`'s Monte Carlo (scaled to the window in use);
     // z from an independent stream
-    out.window = window;
+    out.end.window = window;
     out.end.injection_y = window * (2.0 * flight::counter_uniform(seed, std::uint64_t(k)) - 1.0);
     const double psi = U * out.end.injection_y;
     const double z = sh.length * flight::counter_uniform(seed ^ 0x9e3779b97f4a7c15ULL, std::uint64_t(k));
+    out.end.injection_z = z;
     flight::FlightState state = flight::inlet_state(*sh.flow, psi, z);
     {
         // the deposit has grown out to the inlet: this particle would start inside it
@@ -450,7 +450,7 @@ void fly_ahead(const Shared& sh, Deposit& dep, const SeedingWindow& seeding,
         const std::size_t before = dep.size();
         while (!finished && !slots.empty() && slots.front().state == Slot::State::flown) {
             Slot& s = slots.front();
-            bool stale = s.o.window != seeding.current;  // seeded in a window since widened
+            bool stale = s.o.end.window != seeding.current;  // seeded in a window since widened
             for (std::size_t id = s.snapshot; id < dep.size() && !stale; ++id) {
                 const DepositedParticle& d = dep.at(std::int64_t(id));
                 stale = seen_by(s.o, d.position, d.radius, sh);
@@ -609,14 +609,14 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
                 res.timings.reduced_model_steps += o.work[target][i].reduced_steps;
             }
         ++c.injected;
-        seeding.inverse_sum += 1.0 / o.window, ++seeding.particles;
+        seeding.inverse_sum += 1.0 / o.end.window, ++seeding.particles;
         // how far out in upstream y this history says the window must reach: its own start if it
         // collided, and its deposit's streamline reach
         double reach = 0.0, deposit_reach = 0.0;
         if (o.end.contacts > 0) {
             ++c.collided;
             reach = std::abs(o.end.injection_y);
-            res.collision_reach = std::max(res.collision_reach, reach / o.window);
+            res.collision_reach = std::max(res.collision_reach, reach / o.end.window);
         }
         c.impacts += std::int64_t(o.impacts.size());
         for (auto& ev : o.impacts) c.dislodging_hits += ev.dislodging, c.double_contacts += ev.double_contact;

@@ -64,6 +64,8 @@ struct ParticleEnd {
     std::int64_t deposit_id = -1;   // captured: its id in the deposit
     bool moving_at_time_limit = false;
     double injection_y = 0.0;       // its upstream y at injection (psi / U0), m
+    double injection_z = 0.0;       // and z along the fiber, m
+    double window = 0.0;            // the seeding half-width it was injected in, m
 };
 
 struct RunCounts {
