@@ -532,6 +532,9 @@ int run(const RunOptions& o) {
     }
     j["window_widens"] = !scene.injection.window && scene.injection.widen && scene.deposit.accumulate;
     j["collision_reach"] = r.collision_reach;
+    // the widening rule (deposit/run.hpp): w -> margin |y| + room once a collision comes from |y| > w / trigger
+    j["window_rule"] = {{"trigger", deposit::kWindowTrigger}, {"margin", deposit::kWindowMargin},
+                        {"room", 0.05 * r.deposit->fiber_radius()}};
     j["projected_count"] = r.projected_count;
     j["loading_reached"] = r.loading_reached;
     const flight::BrownianEstimate brownian = flight::brownian_estimate(r.particle, *scene.flow, scene.fiber->diameter);
