@@ -530,7 +530,7 @@ int run(const RunOptions& o) {
         for (const auto& ch : r.window_changes) changes.push_back({{"from_particle", ch.from_particle}, {"window", ch.window}});
         j["window_changes"] = std::move(changes);
     }
-    j["window_widens"] = !scene.injection.window && scene.injection.widen && scene.deposit.accumulate;
+    j["window_widens"] = r.window_widens;
     j["collision_reach"] = r.collision_reach;
     // the widening rule (deposit/run.hpp): w -> margin |y| + room once a collision comes from |y| > w / trigger
     j["window_rule"] = {{"trigger", deposit::kWindowTrigger}, {"margin", deposit::kWindowMargin},
@@ -631,8 +631,7 @@ int run(const RunOptions& o) {
                        "phi and eta are those of the window and the outer deposit is under-fed (a wider injection.window, or "
                        "fewer particles)\n",
                        r.window_exceeded_at, r.window_coverage);
-    const bool widens = !scene.injection.window && scene.injection.widen && scene.deposit.accumulate;
-    if (!widens && scene.deposit.accumulate && r.collision_reach * deposit::kWindowTrigger > 1.0)
+    if (!r.window_widens && scene.deposit.accumulate && r.collision_reach * deposit::kWindowTrigger > 1.0)
         fmt::format_to(out,
                        "NOTE: particles collided from as far out as {:.3g} of the seeding window's half-width: the capture zone may "
                        "reach beyond it, where no particle is injected (inertial particles cross the streamlines towards the "

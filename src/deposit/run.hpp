@@ -134,6 +134,7 @@ struct RunResult {
     // The auto window widens (scene injection.widen) as captures approach its edge: it starts at
     // window_initial, ends at window_final, and widens from particle `from_particle` on.
     double window_initial = 0.0, window_final = 0.0;
+    bool window_widens = false;  // an auto window of an accumulating run with injection.widen
     struct WindowChange {
         std::int64_t from_particle;
         double window;  // m
