@@ -533,7 +533,7 @@ int run(const RunOptions& o) {
     j["window_widens"] = r.window_widens;
     j["collision_reach"] = r.collision_reach;
     // the widening rule (deposit/run.hpp): w -> margin |y| + room once a collision comes from |y| > w / trigger
-    j["window_rule"] = {{"trigger", deposit::kWindowTrigger}, {"margin", deposit::kWindowMargin},
+    j["window_rule"] = {{"trigger", scene.injection.widen_trigger}, {"margin", scene.injection.widen_margin},
                         {"room", 0.05 * r.deposit->fiber_radius()}};
     j["projected_count"] = r.projected_count;
     j["loading_reached"] = r.loading_reached;
@@ -631,7 +631,7 @@ int run(const RunOptions& o) {
                        "phi and eta are those of the window and the outer deposit is under-fed (a wider injection.window, or "
                        "fewer particles)\n",
                        r.window_exceeded_at, r.window_coverage);
-    if (!r.window_widens && scene.deposit.accumulate && r.collision_reach * deposit::kWindowTrigger > 1.0)
+    if (!r.window_widens && scene.deposit.accumulate && r.collision_reach * scene.injection.widen_trigger > 1.0)
         fmt::format_to(out,
                        "NOTE: particles collided from as far out as {:.3g} of the seeding window's half-width: the capture zone may "
                        "reach beyond it, where no particle is injected (inertial particles cross the streamlines towards the "

@@ -129,7 +129,7 @@ TEST(Run, WindowCoverageFollowsTheDeposit) {
 
 // The auto window widens as collisions approach its edge. Each particle stands for the time
 // 1 / w_k of the upstream flux, so phi = collided / (a_f sum_k 1 / w_k): recomputed here from the
-// reported changes. The rule held after every history: a collision from |y| > w / kWindowTrigger
+// reported changes. The rule held after every history: a collision from |y| > w / widen_trigger
 // widened the window for the next particle.
 TEST(Run, WidenedWindowCountsEachParticleByItsWindow) {
     const Scene s = scene({"injection.count=400"});
@@ -147,10 +147,10 @@ TEST(Run, WidenedWindowCountsEachParticleByItsWindow) {
         const auto& p = r.particles[k];
         EXPECT_LE(std::abs(p.injection_y), w) << k;
         inverse_sum += 1.0 / w;
-        if (p.contacts > 0 && std::abs(p.injection_y) * deposit::kWindowTrigger > w) {
+        if (p.contacts > 0 && std::abs(p.injection_y) * s.injection.widen_trigger > w) {
             ASSERT_LT(next, r.window_changes.size()) << "particle " << k << " collided near the edge, the window stayed";
             EXPECT_EQ(r.window_changes[next].from_particle, std::int64_t(k + 1));
-            EXPECT_GE(r.window_changes[next].window, deposit::kWindowMargin * std::abs(p.injection_y));
+            EXPECT_GE(r.window_changes[next].window, s.injection.widen_margin * std::abs(p.injection_y));
         }
     }
     EXPECT_EQ(next, r.window_changes.size());
@@ -216,7 +216,7 @@ TEST(Run, WideningWindowMissesAlmostNoCollisions) {
         const double y = std::abs(p.injection_y);
         missed_fixed += y > w0;
         if (y > w) ++missed_widening;
-        else w = deposit::widened_window(w, y, room, W);
+        else w = deposit::widened_window(w, y, s.injection.widen_trigger, s.injection.widen_margin, room, W);
     }
     EXPECT_GT(collisions, 500);
     EXPECT_GT(double(missed_fixed), 0.02 * double(collisions));

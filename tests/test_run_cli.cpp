@@ -218,6 +218,18 @@ TEST(RunCli, WindowWideningIsReported) {
     const CliRun bad_loading = run("run " + scene("default.toml") + " --set injection.projected_count=0 --out " + dir);
     EXPECT_NE(bad_loading.code, 0);
     EXPECT_NE(bad_loading.out.find("injection.projected_count"), std::string::npos) << bad_loading.out;
+    const CliRun bad_margin = run("run " + scene("default.toml") + " --set injection.widen_margin=1.1 --out " + dir);
+    EXPECT_NE(bad_margin.code, 0);
+    EXPECT_NE(bad_margin.out.find("injection.widen_margin = 1.1 is below injection.widen_trigger = 1.15"), std::string::npos)
+        << bad_margin.out;
+    // the rule's factors are the scene's, and summary.json says which
+    const CliRun tight = run("run " + scene("default.toml") + " --set injection.count=300 --set injection.widen_trigger=1.05 "
+                             "--set injection.widen_margin=1.1 --out " + dir);
+    ASSERT_EQ(tight.code, 0) << tight.out;
+    const auto st = summary(dir);
+    EXPECT_EQ(st["window_rule"]["trigger"].get<double>(), 1.05);
+    EXPECT_EQ(st["window_rule"]["margin"].get<double>(), 1.1);
+    EXPECT_GT(st["window_changes"].size(), s["window_changes"].size());  // smaller steps, more of them
     const CliRun bad = run("run " + scene("default.toml") + " --set injection.widen=3 --out " + dir);
     EXPECT_NE(bad.code, 0);
     EXPECT_NE(bad.out.find("injection.widen"), std::string::npos) << bad.out;

@@ -108,6 +108,8 @@ constexpr std::string_view kKeys[] = {
     "injection.seed",
     "injection.window",
     "injection.widen",
+    "injection.widen_trigger",
+    "injection.widen_margin",
     "injection.projected_count",
     "solver.flight.rtol",
     "solver.flight.atol",
@@ -193,6 +195,7 @@ constexpr Range kMaxSteps{10.0, kInf, true, false};
 constexpr Range kFinite{-kInf, kInf, false, false};
 constexpr Range kSolidity{0.0, 0.5, false, false};
 constexpr Range kCount{1.0, 1e9, true, true};
+constexpr Range kWidenFactor{1.0, 10.0, false, true};  // injection.widen_trigger, widen_margin
 constexpr Range kFriction{0.0, 10.0, true, true};
 constexpr Range kCriticalAngle{0.0, 1.0, false, true};
 constexpr Range kAngle{0.0, 90.0, true, false};
@@ -765,6 +768,13 @@ Scene build_scene(const SceneReader& r, std::string source,
         r.integer("injection.seed", kNonNegative).value_or(static_cast<std::int64_t>(inj.seed)));
     inj.window = read_window(r, inj.window);
     inj.widen = r.boolean("injection.widen", inj.widen);
+    inj.widen_trigger = r.number("injection.widen_trigger", kWidenFactor, inj.widen_trigger);
+    inj.widen_margin = r.number("injection.widen_margin", kWidenFactor, inj.widen_margin);
+    if (inj.widen_margin < inj.widen_trigger)
+        r.fail("injection.widen_margin",
+               fmt::format("injection.widen_margin = {:g} is below injection.widen_trigger = {:g}: a widened window must "
+                           "hold the collision that widened it with room to spare (allowed: widen_margin >= widen_trigger)",
+                           inj.widen_margin, inj.widen_trigger));
     if (const auto pc = r.number("injection.projected_count", kCount)) inj.projected_count = *pc;
     s.deposit.capture = r.choice("deposit.capture", kCaptureRules, s.deposit.capture);
     s.deposit.max_contacts = r.integer("deposit.max_contacts", kCount).value_or(s.deposit.max_contacts);

@@ -131,6 +131,9 @@ struct InjectionSpec {
     // "auto" windows of accumulating runs widen as collisions approach their edge (a given
     // window stays as given)
     bool widen = true;
+    // The widening rule: once a particle collides from |y| > w / widen_trigger, the next ones are
+    // seeded in w = widen_margin |y| + 0.05 a_f (widen_margin >= widen_trigger > 1).
+    double widen_trigger = 1.15, widen_margin = 1.4;
     // The loading to stop at: the particles the upstream flux carries through the fiber's projected
     // width 2 a_f (a_f sum_k 1 / w_k over the injected particles k; N a_f / w for a fixed window).
     // `count` stays the cap. nullopt: stop at `count`.

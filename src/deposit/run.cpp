@@ -42,9 +42,9 @@ const char* adhesion_parameter_definition() {
            "arXiv:1511.02315)";
 }
 
-double widened_window(double current, double reach, double room, double limit) {
-    if (reach * kWindowTrigger <= current) return current;
-    return std::max(current, std::min(kWindowMargin * reach + room, limit));
+double widened_window(double current, double reach, double trigger, double margin, double room, double limit) {
+    if (reach * trigger <= current) return current;
+    return std::max(current, std::min(margin * reach + room, limit));
 }
 
 bool pulls_off_holder(const Vector3d& impulse, const Vector3d& out_of_holder, double mass, double binding_energy) {
@@ -151,8 +151,8 @@ struct Shared {
 };
 
 // The seeding window of a run. The auto window of an accumulating run (injection.widen) widens as
-// the captures approach its edge: when a particle collides from |y| > w / kWindowTrigger, or a new
-// deposit's streamline reach passes that, the window becomes kWindowMargin times that |y| plus
+// the captures approach its edge: when a particle collides from |y| > w / trigger, or a new
+// deposit's streamline reach passes that, the window becomes margin times that |y| plus
 // the auto window's room of 0.05 a_f (at most the inlet's half-width). Particles are seeded
 // uniformly in |y| <= w_k, so particle k stands for a time 1 / w_k of the uniform upstream flux:
 // phi = collided / (a_f sum_k 1 / w_k), the window's harmonic mean in place of the fixed window.
@@ -160,13 +160,14 @@ struct SeedingWindow {
     double current = 0.0;
     double limit = 0.0;  // the inlet's half-width
     double room = 0.0;   // 0.05 a_f
+    double trigger = 1.15, margin = 1.4;  // injection.widen_trigger, widen_margin
     bool widens = false;
     double inverse_sum = 0.0;  // sum of 1 / w_k over the committed particles
     std::int64_t particles = 0;
     // Widens for a collision or deposit reaching |y| = reach; true if the window changed.
     bool widen_for(double reach) {
         if (!widens) return false;
-        const double w = widened_window(current, reach, room, limit);
+        const double w = widened_window(current, reach, trigger, margin, room, limit);
         if (w == current) return false;
         current = w;
         return true;
@@ -557,6 +558,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     seeding.current = seeding_window(scene, *flow, *flights[0], sh.particle, bare_capture_halfwidth);
     seeding.limit = flow->inlet().y_max * (1.0 - 1e-9);
     seeding.room = 0.05 * sh.fiber.radius;
+    seeding.trigger = scene.injection.widen_trigger, seeding.margin = scene.injection.widen_margin;
     seeding.widens = !scene.injection.window && scene.injection.widen && scene.deposit.accumulate;
 
     RunResult res;

@@ -117,12 +117,10 @@ struct RunTimings {
     ImpactWorkTable impact_work{};               // the impacts' work by target and outcome
 };
 
-// The auto window widens when a particle collides from |y| > w / kWindowTrigger (or a deposit's
-// streamline reach passes that), to kWindowMargin times that |y| plus 0.05 a_f (run.cpp).
-constexpr double kWindowTrigger = 1.15, kWindowMargin = 1.4;
-// The auto window after a history that needs it to reach |y| = reach (m), with room 0.05 a_f,
-// at most `limit` (the inlet's half-width); `current` if it need not widen.
-double widened_window(double current, double reach, double room, double limit);
+// The auto window after a history that needs it to reach |y| = reach (m): `current` while
+// reach * trigger <= current, else margin * reach + room (room 0.05 a_f), at most `limit` (the
+// inlet's half-width) (scene injection.widen_trigger, widen_margin).
+double widened_window(double current, double reach, double trigger, double margin, double room, double limit);
 
 struct RunResult {
     RunCounts counts;
