@@ -534,7 +534,7 @@ int run(const RunOptions& o) {
     j["collision_reach"] = r.collision_reach;
     // the widening rule (deposit/run.hpp): w -> margin |y| + room once a collision comes from |y| > w / trigger
     j["window_rule"] = {{"trigger", scene.injection.widen_trigger}, {"margin", scene.injection.widen_margin},
-                        {"room", 0.05 * r.deposit->fiber_radius()}};
+                        {"room", r.window_room}};
     j["projected_count"] = r.projected_count;
     j["loading_reached"] = r.loading_reached;
     const flight::BrownianEstimate brownian = flight::brownian_estimate(r.particle, *scene.flow, scene.fiber->diameter);

@@ -565,6 +565,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     res.particle = sh.particle;
     res.window_initial = seeding.current;
     res.window_widens = seeding.widens;
+    res.window_room = seeding.room;
     res.bare_capture_halfwidth = bare_capture_halfwidth;
     res.flight_method = flights[0]->method() == sundials::Method::bdf ? "cvode_bdf" : "cvode_adams";
     res.flight_approach = flights[0]->approach_method();

@@ -133,6 +133,7 @@ struct RunResult {
     // window_initial, ends at window_final, and widens from particle `from_particle` on.
     double window_initial = 0.0, window_final = 0.0;
     bool window_widens = false;  // an auto window of an accumulating run with injection.widen
+    double window_room = 0.0;    // the room the widening adds to margin |y|: 0.05 a_f, m
     struct WindowChange {
         std::int64_t from_particle;
         double window;  // m
