@@ -162,8 +162,7 @@ struct SeedingWindow {
     double room = 0.0;   // 0.05 a_f
     double trigger = 1.15, margin = 1.4;  // injection.widen_trigger, widen_margin
     bool widens = false;
-    double inverse_sum = 0.0;  // sum of 1 / w_k over the committed particles
-    std::int64_t particles = 0;
+    double inverse_sum = 0.0;  // sum of 1 / w_k over the committed particles (RunCounts::injected)
     // Widens for a collision or deposit reaching |y| = reach; true if the window changed.
     bool widen_for(double reach) {
         if (!widens) return false;
@@ -613,7 +612,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
                 res.timings.reduced_model_steps += o.work[target][i].reduced_steps;
             }
         ++c.injected;
-        seeding.inverse_sum += 1.0 / o.end.window, ++seeding.particles;
+        seeding.inverse_sum += 1.0 / o.end.window;
         // how far out in upstream y this history says the window must reach: its own start if it
         // collided, and its deposit's streamline reach
         double reach = 0.0, deposit_reach = 0.0;
@@ -673,8 +672,8 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
         const auto& target = scene.injection.projected_count;
         const double loading = sh.fiber.radius * seeding.inverse_sum;
         if (!target || loading <= 0.0) return total;
-        const double n = std::ceil(double(seeding.particles) * *target / loading);
-        return std::clamp(std::int64_t(n), seeding.particles, total);
+        const double n = std::ceil(double(c.injected) * *target / loading);
+        return std::clamp(std::int64_t(n), c.injected, total);
     };
     if (threads == 1) {
         for (std::int64_t k = 0; k < total; ++k) {
@@ -701,9 +700,8 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     // window enters by its harmonic mean over the particles (SeedingWindow)
     res.window_final = seeding.current;
     res.projected_count = sh.fiber.radius * seeding.inverse_sum;
-    res.window = res.window_changes.empty() || seeding.particles == 0
-                     ? res.window_initial
-                     : double(seeding.particles) / seeding.inverse_sum;
+    res.window = res.window_changes.empty() || c.injected == 0 ? res.window_initial
+                                                              : double(c.injected) / seeding.inverse_sum;
     const double scale = res.window / sh.fiber.radius;  // (2 w) / (2 a_f)
     res.phi = wilson(c.collided, c.injected, scale);
     res.h = wilson(c.captured, c.collided, 1.0);
