@@ -471,8 +471,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         out.max_q = std::max(out.max_q, yb[Q]);
 
         // Candidate events in this step; the earliest wins.
-        enum class Ev { none, rupture, turn, slide_slip, slide_stick, twist_slip, twist_stick, roll_slip, roll_stick, stick,
-                        engage, disengage, block };
+        enum class Ev { none, rupture, slide_slip, slide_stick, twist_slip, twist_stick, roll_slip, roll_stick, engage,
+                        disengage, block };
         Ev ev = Ev::none;
         double s_ev = ode.s();
         Vec y_ev = yb;
@@ -492,8 +492,14 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             if (ya[Q] > q_rupture) consider(Ev::rupture, ode.locate(0, q_rupture));
             else consider(Ev::rupture, typename Ode::Located{ode.s_prev(), ya, ya});  // restarted on the rupture point
         }
-        if (!turned && e0.p > 0.0 && e1.p <= 0.0)
-            consider(Ev::turn, ode.locate_fn(fn([](const Eval& ee) { return ee.p; })));
+        // The turn (p from + to -) switches no model: it is booked where it falls (on the dense
+        // output where there is one), without a restart, which would cost a full step.
+        std::optional<typename Ode::Located> turn;
+        if (!turned && e0.p > 0.0 && e1.p <= 0.0) {
+            auto g = fn([](const Eval& ee) { return ee.p; });
+            if constexpr (requires { ode.locate_fn_dense(g); }) turn = ode.locate_fn_dense(g);
+            else turn = ode.locate_fn(g);
+        }
         const Modes& m = mdl.m;
         if (m.slide == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Flim - ee.u_s.norm(); };
@@ -531,8 +537,6 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         }
         if (hertz && !engaged && ya[Q] < q_engage && yb[Q] >= q_engage) consider(Ev::engage, ode.locate(Q, q_engage));
         if (hertz && engaged && ya[Q] > q_engage && yb[Q] <= q_engage) consider(Ev::disengage, ode.locate(Q, q_engage));
-        if (adhesive && !out.stick_certain && ya[ED] < d_stick && yb[ED] >= d_stick)
-            consider(Ev::stick, ode.locate(ED, d_stick));
         // Rolling or sliding into a neighbouring body (the crevice between two deposits): the
         // quasi-static model takes over there and stops the particle against both. Also during
         // the impact itself, before the stick is certain: the single-contact episode cannot
@@ -551,6 +555,17 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             }
         }
 
+        // The turn and the certain stick (the dashpot's work, which only grows, past d_stick)
+        // count where the step or the restart ends, if they fell before; the looser tolerances
+        // after the stick hold from the next step on.
+        if (turn && turn->s <= s_ev) {
+            turned = true, t_turn = turn->y[T];
+            out.max_q = std::max(out.max_q, turn->y[Q]);  // the deepest compression
+        }
+        if (adhesive && !out.stick_certain && y_ev[ED] >= d_stick) {
+            out.stick_certain = true;
+            ode.set_tolerances(rtol_after, atol_after);
+        }
         if (ev == Ev::none) {
             e0 = e1;
             // decay of the normal oscillation: switch to the quasi-static description
@@ -608,7 +623,6 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         Eval e;
         mdl.evaluate(y, e, nullptr);
         switch (ev) {
-            case Ev::turn: turned = true, t_turn = y[T]; break;
             case Ev::engage:
                 engaged = true;
                 mdl.m = wanted;
@@ -618,10 +632,6 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             case Ev::disengage:
                 engaged = false;
                 mdl.m.slide = mdl.m.twist = mdl.m.roll = Spring::off;
-                break;
-            case Ev::stick:
-                out.stick_certain = true;
-                ode.set_tolerances(rtol_after, atol_after);
                 break;
             case Ev::slide_slip:
                 // at a Hertz touch the trial force is 0 at the switch: its direction from the step's end
@@ -641,7 +651,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                 y.template segment<3>(R) = e.u_r - e.eta_R * e.Om_r; break;
             default: break;
         }
-        if (ev != Ev::turn && ev != Ev::stick && ev != Ev::engage && ev != Ev::disengage) ++out.slip_events;
+        if (ev != Ev::engage && ev != Ev::disengage) ++out.slip_events;
         if (out.slip_events > 100000) fail("more than 100000 stick-slip switches (chattering)", y, P);
         out.max_q = std::max(out.max_q, y[Q]);
         ode.restart(s_ev, y, ode.next_step());

@@ -205,13 +205,7 @@ public:
     Located locate_fn(G&& g, double g_tol = 0.0) {
         const double glo = g(y_prev_, f_prev_), ghi = g(y_, f_);
         if ((glo > 0) == (ghi > 0)) return Located{s_prev_, y_prev_, f_prev_};  // no sign change: the start
-        prepare_dense();
-        Vec y, f;
-        auto gt = [&](double th) {
-            dense(th, y, f);
-            return g(y, f);
-        };
-        const double th = illinois(gt, 0.0, 1.0, glo, ghi, g_tol);
+        const double th = dense_root(g, glo, ghi, g_tol);
         Located out;
         if (th >= 1.0) return Located{s_, y_, f_};
         if (event_state_ == EventState::dense_output) {
@@ -220,6 +214,20 @@ public:
             return out;
         }
         full_step(th * h_prev_, out);
+        return out;
+    }
+    // As locate_fn, for an event that switches nothing and only needs to know where it fell:
+    // the state from the dense output, f not evaluated (left as the step's end f). No evaluations
+    // beyond the dense output's three (once per step) and g's.
+    template <class G>
+    Located locate_fn_dense(G&& g, double g_tol = 0.0) {
+        const double glo = g(y_prev_, f_prev_), ghi = g(y_, f_);
+        if ((glo > 0) == (ghi > 0)) return Located{s_prev_, y_prev_, f_prev_};
+        const double th = dense_root(g, glo, ghi, g_tol);
+        if (th >= 1.0) return Located{s_, y_, f_};
+        Located out;
+        dense_at(th, out);
+        out.f = f_;
         return out;
     }
 
@@ -318,6 +326,17 @@ private:
         double p = r_[7][i];
         for (int k = 6; k >= 0; --k) p = r_[k][i] + ((k % 2) == 1 ? th1 : th) * p;
         return p;
+    }
+    // The step fraction of g's sign change on the dense output (g(y, f) changes sign from glo to ghi).
+    template <class G>
+    double dense_root(G&& g, double glo, double ghi, double g_tol) {
+        prepare_dense();
+        Vec y, f;
+        auto gt = [&](double th) {
+            dense(th, y, f);
+            return g(y, f);
+        };
+        return illinois(gt, 0.0, 1.0, glo, ghi, g_tol);
     }
     // Illinois on the step fraction th in [lo, hi] for g(th); returns the fraction past the change.
     template <class G>
