@@ -55,6 +55,7 @@ struct Setup {
 
 struct State {
     Vector3d n, ndot, vs, Om_r, Fs, Mr, acc, alpha;
+    Vector3d slide_dir, roll_dir;  // the slipping resistances' directions (continued through a stop)
     double Om_t, FN, Flim, Mrc, Mtc, Mt;
     Load ext;
 };
@@ -120,8 +121,8 @@ struct Model {
             if (rel.squaredNorm() == 0.0) return d;
             return Vector3d((rel.dot(d) >= 0.0 ? 1.0 : -1.0) * rel.normalized());
         };
-        const Vector3d wdir = along(e.vs, m.slide_dir);
-        const Vector3d rdir = along(e.Om_r, m.roll_dir);
+        const Vector3d& wdir = e.slide_dir = along(e.vs, m.slide_dir);
+        const Vector3d& rdir = e.roll_dir = along(e.Om_r, m.roll_dir);
         const double tsign = m.twist_sign;
 
         // Unknown reactions r = (F_N, sliding (2), rolling (2), twisting); with m = r_p = 1:
@@ -233,9 +234,12 @@ struct Model {
         f[WR] = -e.Mr.dot(e.Om_r);
         f[WT] = -e.Mt * e.Om_t;
         f[WX] = e.ext.force.dot(v) + e.ext.torque.dot(Om);
-        f[LS] = e.vs.norm();
-        f[LR] = e.Om_r.norm();
-        f[LT] = std::abs(e.Om_t);
+        // Path lengths: along a slipping resistance's direction, which continues smoothly through
+        // its stop (the stop is an event), so a step across the stop sees no kink of |v| (the
+        // twist's |Omega_t| there had the step control creep up to every twisting stop).
+        f[LS] = m.slide == Res::slipping ? e.vs.dot(e.slide_dir) : e.vs.norm();
+        f[LR] = m.roll == Res::slipping ? e.Om_r.dot(e.roll_dir) : e.Om_r.norm();
+        f[LT] = m.twist == Res::slipping ? m.twist_sign * e.Om_t : std::abs(e.Om_t);
     }
 };
 
