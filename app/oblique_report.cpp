@@ -66,6 +66,7 @@ json to_json(const impact::ObliqueResult& r, const ObliqueSummary& s, const impa
                    {"reduced_steps", st.reduced_steps},
                    {"rhs_evals", st.rhs_evals},
                    {"slip_events", st.slip_events},
+                   {"slip_reversals", st.slip_reversals},
                    {"model_switches", st.mode_switches},
                    {"full_model_time", st.full_model_time},
                    {"reduced_model_time", st.reduced_time}};

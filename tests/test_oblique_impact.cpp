@@ -736,6 +736,34 @@ TEST(ObliqueImpact, FrictionNeverDrivesTheMotion) {
     }
 }
 
+// The slip's length through a reversal of the slip velocity within a slip (an unloading slip on
+// the default scene's fiber, 2 m/s at 35 and 40 deg): its integrand changes sign there and the
+// reversal is booked after the step (Modes::slip_path_sign), so it must agree with the plain
+// integral of |v_s| -- 7.771018592745e-09 m and 1.010489813504e-08 m at rtol 1e-12, computed with
+// that integrand before the change (commit 70feb63) -- at the scene's rtol as at 1e-12, with
+// either integrator, and the reversal must have happened.
+TEST(ObliqueImpact, SlipLengthThroughAReversalOfTheSlip) {
+    const Scene scene = load_scene_file(std::string(FIBERSTICK_SOURCE_DIR) + "/scenes/default.toml");
+    const ContactSetup c = make_contact_setup(scene);
+    const TargetGeometry target = impact_frame_target(scene);
+    const double plain[2] = {7.771018592745e-09, 1.010489813504e-08};
+    int i = 0;
+    for (double angle : {35.0, 40.0}) {
+        for (double rtol : {1e-8, 1e-12})
+            for (ContactMethod method : {ContactMethod::dop853, ContactMethod::dopri5}) {
+                ContactSolverSpec sol = scene.solver.contact;
+                sol.rtol = rtol, sol.method = method;
+                const ObliqueResult r = resolve_oblique_impact(c, target, impact_frame_touch(scene, 2.0, angle), nullptr, sol);
+                SCOPED_TRACE(fmt::format("{} deg, rtol {}, {}: {}", angle, rtol, method == ContactMethod::dop853 ? "dop853" : "dopri5",
+                                         describe(r)));
+                ASSERT_EQ(r.outcome, ObliqueOutcome::rebound);
+                EXPECT_GE(r.stats.slip_reversals, 1);
+                EXPECT_NEAR(r.slip_distance / plain[i], 1.0, rtol == 1e-8 ? 1e-7 : 1e-9);
+            }
+        ++i;
+    }
+}
+
 // With blockers, an episode bounds where its centre went (max_excursion): a body farther than that
 // plus the contact distance leaves it bit-identical (the deposition run's validity check of
 // parallel histories relies on it), for rebounds and for sticks after a roll.

@@ -115,7 +115,13 @@ enum class Spring { off, stick, slip };
 struct Modes {
     Spring slide = Spring::off, twist = Spring::off, roll = Spring::off;
     double twist_sign = 1.0;  // slip direction of the twist (sign of the trial torque)
+    // The slip's length is integrated as slip_path_sign sign(v_s . xi) |v_s|: |v_s| while v_s . xi
+    // keeps its sign, and smooth where it turns (an unloading slip can reverse v_s), which |v_s|
+    // is not: the step control crept up to that kink. run_full books each reversal after its step
+    // (flips this sign and mends the length), as it books the turn.
+    double slip_path_sign = 1.0;
 };
+double slip_path_sign_at(const Vector3d& vs, const Vector3d& xi) { return vs.dot(xi) >= 0.0 ? 1.0 : -1.0; }
 
 // Parameters of the normalised full model (units of the normal problem: length L, time T,
 // velocity L/T, mass m, force m L / T^2).
@@ -313,7 +319,7 @@ struct FullModel {
         d[ET] = -g * e.Mt * e.Om_t;
         d[ER] = -g * e.Mr.dot(e.Om_r);
         d[EX] = g * (e.ext.force.dot(v) + e.ext.torque.dot(Om));
-        d[LS] = m.slide == Spring::slip ? g * e.vs.norm() : 0.0;
+        d[LS] = m.slide == Spring::slip ? g * m.slip_path_sign * slip_path_sign_at(e.vs, xi) * e.vs.norm() : 0.0;
         d[LR] = g * e.Om_r.norm();
         d[LT] = g * std::abs(e.Om_t);
     }
@@ -339,6 +345,7 @@ void choose_initial_modes(FullModel<Law>& model, Vec& y) {
         model.m.slide = Spring::slip;
         const Vector3d dir = e.u_s.norm() > 0 ? Vector3d(e.u_s.normalized()) : Vector3d(e.vs.normalized());
         y.template segment<3>(S) = dir;
+        model.m.slip_path_sign = slip_path_sign_at(e.vs, dir);
     }
     if (model.m.twist == Spring::stick && std::abs(e.u_t) > e.Mtc) {
         model.m.twist = Spring::slip;
@@ -406,7 +413,7 @@ struct FullRun {
     double max_q = 0.0;
     double max_excursion = 0.0;  // (L) with blockers: the largest |X| at the states their gaps were checked at
     numerics::Dopri5Stats stats;
-    std::int64_t slip_events = 0;
+    std::int64_t slip_events = 0, slip_reversals = 0;
     Modes modes;
 };
 
@@ -500,6 +507,16 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             if constexpr (requires { ode.locate_fn_dense(g); }) turn = ode.locate_fn_dense(g);
             else turn = ode.locate_fn(g);
         }
+        // A reversal of v_s . xi within a slip (see Modes::slip_path_sign), booked the same way.
+        std::optional<typename Ode::Located> reversal;
+        if (mdl.m.slide == Spring::slip) {
+            auto along = [&](const Eval& ee) { return mdl.m.slip_path_sign * ee.vs.dot(ee.u_s); };  // (u_s = F_lim xi)
+            if (along(e0) > 0.0 && along(e1) < 0.0) {
+                auto g = fn(along);
+                if constexpr (requires { ode.locate_fn_dense(g); }) reversal = ode.locate_fn_dense(g);
+                else reversal = ode.locate_fn(g);
+            }
+        }
         const Modes& m = mdl.m;
         if (m.slide == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Flim - ee.u_s.norm(); };
@@ -562,6 +579,17 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             turned = true, t_turn = turn->y[T];
             out.max_q = std::max(out.max_q, turn->y[Q]);  // the deepest compression
         }
+        // after a reversal the slip's length was integrated with the wrong sign: that part mirrored
+        const bool reversed = reversal && reversal->s <= s_ev;
+        auto mend_length = [&](Vec& yy) {
+            if (reversed) yy[LS] = 2.0 * reversal->y[LS] - yy[LS];
+        };
+        if (reversed) {
+            ++out.slip_reversals;
+            mdl.m.slip_path_sign = -mdl.m.slip_path_sign;
+            mend_length(y_ev);
+            if (ev == Ev::none) ode.set_quadrature(LS, y_ev[LS], -ode.f()[LS]);
+        }
         if (adhesive && !out.stick_certain && y_ev[ED] >= d_stick) {
             out.stick_certain = true;
             ode.set_tolerances(rtol_after, atol_after);
@@ -605,7 +633,10 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         // (Only while unloading, as for the rupture test above: a Hertz contact starts at q = 0,
         // below its q_rupture, and a switch at touch must not end it -- test_oblique_impact.)
         if (ev != Ev::rupture && y_ev[Q] <= q_rupture + 1e-9 && e1.p < 0.0) {
-            if (yb[Q] <= q_rupture) ev = Ev::rupture, y_ev = ya[Q] > q_rupture ? ode.locate(0, q_rupture).y : Vec(ya);
+            if (yb[Q] <= q_rupture) {
+                ev = Ev::rupture, y_ev = ya[Q] > q_rupture ? ode.locate(0, q_rupture).y : Vec(ya);
+                mend_length(y_ev);
+            }
         }
         if (ev == Ev::rupture) {
             out.end = FullRun::End::rupture;
@@ -636,7 +667,9 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             case Ev::slide_slip:
                 // at a Hertz touch the trial force is 0 at the switch: its direction from the step's end
                 mdl.m.slide = Spring::slip;
-                y.template segment<3>(S) = e.u_s.norm() > 0 ? e.u_s.normalized() : e1.u_s.normalized(); break;
+                y.template segment<3>(S) = e.u_s.norm() > 0 ? e.u_s.normalized() : e1.u_s.normalized();
+                mdl.m.slip_path_sign = slip_path_sign_at(e.vs, y.template segment<3>(S));
+                break;
             case Ev::slide_stick:
                 // reset so the force sits exactly at the limit (contact.md section 4)
                 mdl.m.slide = Spring::stick;
@@ -768,6 +801,7 @@ ObliqueResult resolve(const ContactSetup& c, const TargetGeometry& target, const
         r.stats.full_steps += full.stats.steps, r.stats.full_rejected += full.stats.rejected;
         r.stats.rhs_evals += full.stats.rhs_evals;
         r.stats.slip_events += full.slip_events;
+        r.stats.slip_reversals += full.slip_reversals;
         r.blocked_in_impact = r.blocked_in_impact || full.blocked_in_impact;
         r.stick_certain = r.stick_certain || full.stick_certain;
         r.max_excursion = std::max(r.max_excursion, full.max_excursion * u.length);

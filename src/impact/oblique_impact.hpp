@@ -73,6 +73,7 @@ struct ObliqueEnergy {
 struct ObliqueStats {
     std::int64_t full_steps = 0, full_rejected = 0, reduced_steps = 0, rhs_evals = 0;
     std::int64_t slip_events = 0;     // stick-slip transitions located (all springs, both ways)
+    std::int64_t slip_reversals = 0;  // reversals of the slip velocity within a slip (booked on the dense output)
     std::int64_t mode_switches = 0;   // full -> reduced and back
     double full_model_time = 0.0;     // s of physical time in the full model
     double reduced_time = 0.0;        // s in the reduced model

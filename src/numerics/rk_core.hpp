@@ -69,6 +69,11 @@ public:
 
     // Changes the tolerances from the next step on (e.g. looser once an episode's outcome is decided).
     void set_tolerances(double rtol, double atol) { set_.rtol = rtol, set_.atol = atol; }
+    // Sets a quadrature (a component the right-hand side does not read) and its rate at the
+    // present state, e.g. where the caller changed the sign of its integrand after the step.
+    void set_quadrature(int i, double value, double rate) {
+        y_[i] = value, f_[i] = rate;
+    }
     // Caps the step length from the next step on (<= 0: no cap), e.g. so that no event can be
     // crossed twice within one step.
     void set_max_step(double h) { h_max_ = h > 0.0 ? h : std::numeric_limits<double>::infinity(); }
