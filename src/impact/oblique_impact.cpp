@@ -118,7 +118,8 @@ struct Modes {
     // The slip's length is integrated as slip_path_sign sign(v_s . xi) |v_s|: |v_s| while v_s . xi
     // keeps its sign, and smooth where it turns (an unloading slip can reverse v_s), which |v_s|
     // is not: the step control crept up to that kink. run_full books each reversal after its step
-    // (flips this sign and mends the length), as it books the turn.
+    // (flips this sign and mends the length), as it books the turn. (Two reversals within one step
+    // are not seen at its ends: the length between them would count negative.)
     double slip_path_sign = 1.0;
 };
 double slip_path_sign_at(const Vector3d& vs, const Vector3d& xi) { return vs.dot(xi) >= 0.0 ? 1.0 : -1.0; }
