@@ -501,23 +501,19 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             if (ya[Q] > q_rupture) consider(Ev::rupture, ode.locate(0, q_rupture));
             else consider(Ev::rupture, typename Ode::Located{ode.s_prev(), ya, ya});  // restarted on the rupture point
         }
-        // The turn (p from + to -) switches no model: it is booked where it falls (on the dense
-        // output where there is one), without a restart, which would cost a full step.
-        std::optional<typename Ode::Located> turn;
-        if (!turned && e0.p > 0.0 && e1.p <= 0.0) {
-            auto g = fn([](const Eval& ee) { return ee.p; });
-            if constexpr (requires { ode.locate_fn_dense(g); }) turn = ode.locate_fn_dense(g);
-            else turn = ode.locate_fn(g);
-        }
-        // A reversal of v_s . xi within a slip (see Modes::slip_path_sign), booked the same way.
-        std::optional<typename Ode::Located> reversal;
+        // Where an event that switches no model fell: on the dense output where there is one.
+        auto locate_booked = [&](auto pick) {
+            auto g = fn(pick);
+            if constexpr (requires { ode.locate_fn_dense(g); }) return ode.locate_fn_dense(g);
+            else return ode.locate_fn(g);
+        };
+        // The turn (p from + to -) is booked where it falls, without a restart, which would cost
+        // a full step; so is a reversal of v_s . xi within a slip (see Modes::slip_path_sign).
+        std::optional<typename Ode::Located> turn, reversal;
+        if (!turned && e0.p > 0.0 && e1.p <= 0.0) turn = locate_booked([](const Eval& ee) { return ee.p; });
         if (mdl.m.slide == Spring::slip) {
             auto along = [&](const Eval& ee) { return mdl.m.slip_path_sign * ee.vs.dot(ee.u_s); };  // (u_s = F_lim xi)
-            if (along(e0) > 0.0 && along(e1) < 0.0) {
-                auto g = fn(along);
-                if constexpr (requires { ode.locate_fn_dense(g); }) reversal = ode.locate_fn_dense(g);
-                else reversal = ode.locate_fn(g);
-            }
+            if (along(e0) > 0.0 && along(e1) < 0.0) reversal = locate_booked(along);
         }
         const Modes& m = mdl.m;
         if (m.slide == Spring::stick) {
