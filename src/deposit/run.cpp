@@ -163,6 +163,9 @@ struct SeedingWindow {
     double trigger = 1.15, margin = 1.4;  // injection.widen_trigger, widen_margin
     bool widens = false;
     double inverse_sum = 0.0;  // sum of 1 / w_k over the committed particles (RunCounts::injected)
+    double fiber_radius = 0.0;
+    // the loading: the particles the upstream flux carried through the fiber's projected width
+    double loading() const { return fiber_radius * inverse_sum; }
     // Widens for a collision or deposit reaching |y| = reach; true if the window changed.
     bool widen_for(double reach) {
         if (!widens) return false;
@@ -556,6 +559,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     SeedingWindow seeding;
     seeding.current = seeding_window(scene, *flow, *flights[0], sh.particle, bare_capture_halfwidth);
     seeding.limit = flow->inlet().y_max * (1.0 - 1e-9);
+    seeding.fiber_radius = sh.fiber.radius;
     seeding.room = 0.05 * sh.fiber.radius;
     seeding.trigger = scene.injection.widen_trigger, seeding.margin = scene.injection.widen_margin;
     seeding.widens = !scene.injection.window && scene.injection.widen && scene.deposit.accumulate;
@@ -660,7 +664,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
         }
         for (auto& ev : o.impacts) res.impacts.push_back(std::move(ev));
         res.particles.push_back(o.end);
-        if (scene.injection.projected_count && sh.fiber.radius * seeding.inverse_sum >= *scene.injection.projected_count) {
+        if (scene.injection.projected_count && seeding.loading() >= *scene.injection.projected_count) {
             res.loading_reached = true;  // the loading asked for: a normal end
             return false;
         }
@@ -670,7 +674,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     // committed ones scaled by the loading still to come (at most the cap)
     auto expected_total = [&]() -> std::int64_t {
         const auto& target = scene.injection.projected_count;
-        const double loading = sh.fiber.radius * seeding.inverse_sum;
+        const double loading = seeding.loading();
         if (!target || loading <= 0.0) return total;
         const double n = std::ceil(double(c.injected) * *target / loading);
         return std::clamp(std::int64_t(n), c.injected, total);
@@ -699,7 +703,7 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     // phi: collided fraction of the seeded flux, scaled to the fiber's projected width; a widened
     // window enters by its harmonic mean over the particles (SeedingWindow)
     res.window_final = seeding.current;
-    res.projected_count = sh.fiber.radius * seeding.inverse_sum;
+    res.projected_count = seeding.loading();
     res.window = res.window_changes.empty() || c.injected == 0 ? res.window_initial
                                                               : double(c.injected) / seeding.inverse_sum;
     const double scale = res.window / sh.fiber.radius;  // (2 w) / (2 a_f)
