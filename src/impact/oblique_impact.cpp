@@ -438,14 +438,20 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     numerics::Dopri5Settings set{sol.rtol, sol.atol, sol.max_steps, 1e-3 / std::max(1.0, speed)};
     using Ode = Integrator<N, FullModel<Law>>;
     // Absolute tolerance per component: max(atol, rtol/100) on each component's natural scale
-    // (springs and positions cross zero; a bare atol of 1e-12 there costs steps for nothing).
+    // (positions and velocities cross zero; a bare atol of 1e-12 there costs steps for nothing).
+    // The springs' slots get max(atol, rtol) on theirs: a stuck spring's force oscillates
+    // through zero, where a tolerance relative to its value asks for errors far below what its
+    // amplitude makes matter (at rtol/100 the zero crossings of the sliding spring set 70 % of
+    // the default run's rejected steps; bench oblique: -15 % evaluations at equal error).
     set.atol = std::max(sol.atol, 1e-2 * sol.rtol);
+    const double spring_abs = std::max(sol.atol, sol.rtol) / set.atol;
     Vec scale = Vec::Ones();
     scale.segment<3>(V).setConstant(speed);
     scale.segment<3>(W).setConstant(speed / P.rp);
     scale.segment<3>(X).setConstant(speed);
-    scale[PHI] = std::max(1.0, P.A);                                       // moment ~ a F
-    scale.segment<3>(R).setConstant(std::max(1.0, 4.0 * P.pull_off * P.theta_c * P.R));  // ~ M_r,crit
+    scale.segment<3>(S).setConstant(spring_abs);                                   // force ~ F_C
+    scale[PHI] = spring_abs * std::max(1.0, P.A);                                   // moment ~ a F
+    scale.segment<3>(R).setConstant(spring_abs * std::max(1.0, 4.0 * P.pull_off * P.theta_c * P.R));  // ~ M_r,crit
     scale.segment<5>(ED).setConstant(std::max(1.0, 0.5 * speed * speed));
     scale[LS] = speed;
     scale[LR] = scale[LT] = speed / P.rp;
