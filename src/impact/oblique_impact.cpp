@@ -475,7 +475,35 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     const bool adhesive = P.pull_off > 0.0;
     // (init and restart evaluate the right-hand side at their state: its Eval is `last`)
     Eval e0 = ode.rhs().last, e1;
+    // Whether the quasi-static description takes over at state y (evaluated as e) after the turn
+    // at t_turn: the normal oscillation decayed below quasi_static_tolerance, or the contact held,
+    // or full_model_time spent.
+    auto hands_over = [&](const Vec& y, const Eval& e, double t_turn_at) {
+        // the normal load includes the centripetal pull of a curved path (v . dn/dt)
+        const double fn_load = e.ext.force.dot(e.n) + y.template segment<3>(V).dot(e.ndot);
+        if (!adhesive && fn_load >= 0.0) return false;
+        const auto qe = equilibrium_q<Law>(fn_load);
+        if (!qe) return false;
+        const double osc = 0.5 * e.p * e.p + Law::energy(y[Q]) - Law::energy(*qe) +
+                           fn_load * (Law::overlap(y[Q]) - Law::overlap(*qe));
+        // Or held: after a certain stick, every spring stuck with its trial force below a
+        // quarter of the smallest limit the contact can reach (F_ne >= -F_C, a >= a_rupture),
+        // so the remaining oscillation cannot make anything slip; its energy is booked.
+        bool held = out.stick_certain && adhesive;
+        if (held) {
+            const double qr2 = q_rupture * q_rupture, a_min = P.A * qr2;
+            const double flim_min = P.mu * P.pull_off;
+            const Modes& md = ode.rhs().m;
+            if (md.slide == Spring::slip || md.twist == Spring::slip || md.roll == Spring::slip) held = false;
+            if (md.slide == Spring::stick && e.u_s.norm() > 0.25 * flim_min) held = false;
+            if (md.twist == Spring::stick && std::abs(e.u_t) > 0.25 * P.twist_factor * a_min * flim_min) held = false;
+            if (md.roll == Spring::stick && e.u_r.norm() > 0.25 * 4.0 * P.pull_off * qr2 * q_rupture * P.theta_c * P.R)
+                held = false;
+        }
+        return held || osc < sol.quasi_static_tolerance || y[T] - t_turn_at > sol.full_model_time;
+    };
     for (;;) {
+        const bool certain_at_start = out.stick_certain;
         const numerics::StepStatus st = ode.step();
         if (st != numerics::StepStatus::ok)
             fail(numerics::why_step_failed(st, "solver.contact.max_steps"), ode.y(), P);
@@ -600,35 +628,23 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         }
         if (ev == Ev::none) {
             e0 = e1;
-            // decay of the normal oscillation: switch to the quasi-static description
-            // the normal load includes the centripetal pull of a curved path (v . dn/dt)
-            const double fn_load = e1.ext.force.dot(e1.n) + yb.template segment<3>(V).dot(e1.ndot);
-            if (turned && (adhesive || fn_load < 0.0)) {
-                if (const auto qe = equilibrium_q<Law>(fn_load)) {
-                    const double osc = 0.5 * e1.p * e1.p + Law::energy(yb[Q]) - Law::energy(*qe) +
-                                       fn_load * (Law::overlap(yb[Q]) - Law::overlap(*qe));
-                    // Or held: after a certain stick, every spring stuck with its trial force below a
-                    // quarter of the smallest limit the contact can reach (F_ne >= -F_C, a >= a_rupture),
-                    // so the remaining oscillation cannot make anything slip; its energy is booked.
-                    bool held = out.stick_certain && adhesive;
-                    if (held) {
-                        const double qr2 = q_rupture * q_rupture, a_min = P.A * qr2;
-                        const double flim_min = P.mu * P.pull_off;
-                        const Modes& md = mdl.m;
-                        if (md.slide == Spring::slip || md.twist == Spring::slip || md.roll == Spring::slip) held = false;
-                        if (md.slide == Spring::stick && e1.u_s.norm() > 0.25 * flim_min) held = false;
-                        if (md.twist == Spring::stick && std::abs(e1.u_t) > 0.25 * P.twist_factor * a_min * flim_min) held = false;
-                        if (md.roll == Spring::stick &&
-                            e1.u_r.norm() > 0.25 * 4.0 * P.pull_off * qr2 * q_rupture * P.theta_c * P.R)
-                            held = false;
-                    }
-                    if (held || osc < sol.quasi_static_tolerance || yb[T] - t_turn > sol.full_model_time) {
-                        out.end = FullRun::End::quasi_static;
-                        out.y = yb;
-                        out.stick_certain = true;
-                        break;
-                    }
-                }
+            // The quasi-static model takes over (hands_over) judged at the step's end, and, with the
+            // stick certain before the turn, first at the located turn itself, the first instant it
+            // may: held's trial forces can grow through their bound after the turn, and a first
+            // judgement at whichever step end came next made the outcome follow the step sizes (bench
+            // oblique, v 0.05 m/s at 60 deg: rolled 7.9e-4 or 4.5e-3 rad, by the springs' tolerances).
+            const Vec* y_over = nullptr;
+            if (turn && certain_at_start) {
+                Eval et;
+                mdl.evaluate(turn->y, et, nullptr);
+                if (hands_over(turn->y, et, turn->y[T])) y_over = &turn->y;
+            }
+            if (!y_over && turned && hands_over(yb, e1, t_turn)) y_over = &yb;
+            if (y_over) {
+                out.end = FullRun::End::quasi_static;
+                out.y = *y_over;
+                out.stick_certain = true;
+                break;
             }
             continue;
         }
