@@ -198,7 +198,8 @@ public:
         return out;
     }
     // A sign change of g(y, f) within the last accepted step (the caller saw it between y_prev()
-    // and y()), located on the dense output (to a step-length bracket of 1e-14 or |g| <= g_tol);
+    // and y()), located on the dense output (to a step-length bracket of 1e-14 or |g| <= g_tol, at
+    // least event_root_tolerance);
     // the state there comes from a full step of that length (g holds there to the dense
     // output's accuracy, 7th order), or from the dense output (EventState::dense_output).
     template <class G>
@@ -336,7 +337,7 @@ private:
             dense(th, y, f);
             return g(y, f);
         };
-        return illinois(gt, 0.0, 1.0, glo, ghi, g_tol);
+        return illinois(gt, 0.0, 1.0, glo, ghi, std::max(g_tol, event_root_tolerance(set_.rtol, glo, ghi)));
     }
     // Illinois on the step fraction th in [lo, hi] for g(th); returns the fraction past the change.
     template <class G>
@@ -346,7 +347,7 @@ private:
         for (int k = 0; k < 100 && b.hi - b.lo > 1e-14; ++k) {
             const double th = b.next();
             const double gv = g(th);
-            if (std::abs(gv) <= g_tol) return th;
+            if (std::abs(gv) <= g_tol && b.past(gv)) return th;
             b.update(th, gv);
         }
         return b.hi;

@@ -117,7 +117,7 @@ public:
     // Locates a sign change of a function g(y, f) of the state (and its derivative) within the
     // last accepted step (the caller saw g change sign between y_prev() and y()). Illinois
     // regula falsi on the step length, each trial a full RK step from the start of the step, to
-    // |g| <= g_tol or a relative step-length bracket of 1e-14.
+    // |g| <= g_tol (at least event_root_tolerance) or a relative step-length bracket of 1e-14.
     template <class G>
     Located locate_fn(G&& g, double g_tol = 0.0) {
         IllinoisBracket b{0.0, h_prev_, g(y_prev_, f_prev_), g(y_, f_)};
@@ -127,6 +127,7 @@ public:
             out.s = s_prev_, out.y = y_prev_, out.f = f_prev_;
             return out;
         }
+        g_tol = std::max(g_tol, event_root_tolerance(set_.rtol, b.glo, b.ghi));
         for (int k = 0; k < 60; ++k) {
             const double h = b.next();
             attempt(y_prev_, f_prev_, h, out.y, out.f, nullptr);
@@ -135,7 +136,7 @@ public:
             const double gv = g(out.y, out.f);
             const bool still = std::abs(h - h_last) <= 1e-13 * std::abs(h_prev_);
             h_last = h;
-            if (std::abs(gv) <= g_tol || still || b.hi - b.lo <= 1e-14 * std::abs(h_prev_)) break;
+            if ((std::abs(gv) <= g_tol && b.past(gv)) || still || b.hi - b.lo <= 1e-14 * std::abs(h_prev_)) break;
             b.update(h, gv);
         }
         return out;

@@ -14,6 +14,9 @@ struct IllinoisBracket {
         const double t = (glo * hi - ghi * lo) / (glo - ghi);
         return t > lo && t < hi ? t : 0.5 * (lo + hi);
     }
+    // whether a trial value g lies past the change (on hi's side, or at the root): an event taken
+    // there has its switch function changed sign, so the new mode does not switch straight back
+    bool past(double g) const { return g == 0.0 || (g > 0) == (ghi > 0); }
     // the trial point t (value g) replaces the end on its side
     void update(double t, double g) { (g > 0) == (glo > 0) ? to_lo(t, g) : to_hi(t, g); }
     void to_lo(double t, double g) {

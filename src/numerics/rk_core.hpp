@@ -36,6 +36,17 @@ struct Dopri5Stats {
 
 enum class StepStatus { ok, too_many_steps, step_underflow, not_finite };
 
+// Where an event's root search on g may stop: |g| at most 1/100 of rtol times the larger of its
+// values at the step's ends (which bound its change over the step). A switch located there is off
+// by that little of its function's scale, as a step's local error is by rtol of the state's; the
+// search on to a bracket of 1e-14 cost iterations for nothing (each a full step in dopri5; default
+// run -2.7 % instructions, bench oblique's errors unchanged). Taken only past the change
+// (IllinoisBracket::past): taken before it, the new mode saw its switch function unchanged and
+// switched back (test ParameterSweepDefaultTolerances: spin 1e7 rad/s chattered past 1e5 switches).
+inline double event_root_tolerance(double rtol, double g_start, double g_end) {
+    return 1e-2 * rtol * std::max(std::abs(g_start), std::abs(g_end));
+}
+
 // Why a step failed, for error messages; max_steps_key names the scene key of the step limit.
 inline std::string why_step_failed(StepStatus st, std::string_view max_steps_key) {
     if (st == StepStatus::too_many_steps) return "too many steps (" + std::string(max_steps_key) + ")";
