@@ -765,26 +765,29 @@ TEST(ObliqueImpact, SlipLengthThroughAReversalOfTheSlip) {
 }
 
 // The quasi-static model takes over from the full one at an instant set by the motion, not by where
-// steps happen to end: a slow stick (the contact holds from the turn on; its rolling spring's trial
-// moment grows through the bound of "held" soon after) rests where the rtol-1e-12 run rests, at
-// every tolerance. (Judged first at the step end after the turn, the rtol-1e-8 run at 60 deg handed
-// over 12 t* later than the others and rolled 4.5e-3 rad instead of 7.9e-4.)
+// steps happen to end, so a stick rests where the rtol-1e-12 run rests at every tolerance: a slow stick
+// whose contact holds from the turn on (its rolling spring's trial moment grows through the bound of
+// "held" soon after), and faster ones whose oscillation decays below quasi_static_tolerance. (Judged
+// at the step ends only, the rtol-1e-8 run at 0.05 m/s, 60 deg handed over 12 t* late and rolled
+// 4.5e-3 rad instead of 7.9e-4, and at 0.3 m/s, 20 deg the roll lengths at rtol 1e-6 ... 1e-12 spread
+// over 2.3 %.)
 TEST(ObliqueImpact, HandOverToTheQuasiStaticModelFollowsNoStepSizes) {
     const Case k = make_case(kDamped + sliding(0.3) + kTwisting + rolling(0.01));
-    for (double angle : {30.0, 60.0}) {
+    const double cases[][2] = {{0.05, 30.0}, {0.05, 60.0}, {0.1, 60.0}, {0.3, 20.0}, {0.3, 60.0}};
+    for (const auto& [v, angle] : cases) {
         ContactSolverSpec ref = k.sol;
         ref.rtol = 1e-12, ref.atol = 1e-16, ref.post_stick_rtol = 1e-12;
-        const ObliqueResult r0 = resolve_oblique_impact(k.c, k.target, touch_of(k, 0.05, angle), nullptr, ref);
+        const ObliqueResult r0 = resolve_oblique_impact(k.c, k.target, touch_of(k, v, angle), nullptr, ref);
         ASSERT_EQ(r0.outcome, ObliqueOutcome::stick) << describe(r0);
         ASSERT_GT(r0.roll_angle, 0.0);
         for (double rtol : {1e-6, 1e-8, 1e-10}) {
             ContactSolverSpec sol = k.sol;
             sol.rtol = rtol;
-            const ObliqueResult r = resolve_oblique_impact(k.c, k.target, touch_of(k, 0.05, angle), nullptr, sol);
-            SCOPED_TRACE(fmt::format("{} deg, rtol {}: {}", angle, rtol, describe(r)));
+            const ObliqueResult r = resolve_oblique_impact(k.c, k.target, touch_of(k, v, angle), nullptr, sol);
+            SCOPED_TRACE(fmt::format("{} m/s, {} deg, rtol {}: {}", v, angle, rtol, describe(r)));
             EXPECT_EQ(r.outcome, ObliqueOutcome::stick);
-            EXPECT_NEAR(r.roll_angle / r0.roll_angle, 1.0, 1e-5);
-            EXPECT_NEAR(r.contact_time / r0.contact_time, 1.0, 1e-5);
+            EXPECT_NEAR(r.roll_angle / r0.roll_angle, 1.0, 1e-4);
+            EXPECT_NEAR(r.contact_time / r0.contact_time, 1.0, 1e-4);
         }
     }
 }

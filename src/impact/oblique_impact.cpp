@@ -475,32 +475,39 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     const bool adhesive = P.pull_off > 0.0;
     // (init and restart evaluate the right-hand side at their state: its Eval is `last`)
     Eval e0 = ode.rhs().last, e1;
-    // Whether the quasi-static description takes over at state y (evaluated as e) after the turn
-    // at t_turn: the normal oscillation decayed below quasi_static_tolerance, or the contact held,
-    // or full_model_time spent.
-    auto hands_over = [&](const Vec& y, const Eval& e, double t_turn_at) {
+    // The quasi-static description may take over after the turn once the normal oscillation's
+    // energy (nullopt: no equilibrium to decay to) is below quasi_static_tolerance, or the contact
+    // holds, or full_model_time is spent.
+    auto oscillation_energy = [&](const Vec& y, const Eval& e) -> std::optional<double> {
         // the normal load includes the centripetal pull of a curved path (v . dn/dt)
         const double fn_load = e.ext.force.dot(e.n) + y.template segment<3>(V).dot(e.ndot);
-        if (!adhesive && fn_load >= 0.0) return false;
+        if (!adhesive && fn_load >= 0.0) return std::nullopt;
         const auto qe = equilibrium_q<Law>(fn_load);
-        if (!qe) return false;
-        const double osc = 0.5 * e.p * e.p + Law::energy(y[Q]) - Law::energy(*qe) +
-                           fn_load * (Law::overlap(y[Q]) - Law::overlap(*qe));
-        // Or held: after a certain stick, every spring stuck with its trial force below a
-        // quarter of the smallest limit the contact can reach (F_ne >= -F_C, a >= a_rupture),
-        // so the remaining oscillation cannot make anything slip; its energy is booked.
-        bool held = out.stick_certain && adhesive;
-        if (held) {
-            const double qr2 = q_rupture * q_rupture, a_min = P.A * qr2;
-            const double flim_min = P.mu * P.pull_off;
-            const Modes& md = ode.rhs().m;
-            if (md.slide == Spring::slip || md.twist == Spring::slip || md.roll == Spring::slip) held = false;
-            if (md.slide == Spring::stick && e.u_s.norm() > 0.25 * flim_min) held = false;
-            if (md.twist == Spring::stick && std::abs(e.u_t) > 0.25 * P.twist_factor * a_min * flim_min) held = false;
-            if (md.roll == Spring::stick && e.u_r.norm() > 0.25 * 4.0 * P.pull_off * qr2 * q_rupture * P.theta_c * P.R)
-                held = false;
-        }
-        return held || osc < sol.quasi_static_tolerance || y[T] - t_turn_at > sol.full_model_time;
+        if (!qe) return std::nullopt;
+        return 0.5 * e.p * e.p + Law::energy(y[Q]) - Law::energy(*qe) + fn_load * (Law::overlap(y[Q]) - Law::overlap(*qe));
+    };
+    // Held: after a certain stick, every spring stuck with its trial force below a quarter of the
+    // smallest limit the contact can reach (F_ne >= -F_C, a >= a_rupture), so the remaining
+    // oscillation cannot make anything slip; its energy is booked.
+    auto held = [&](const Eval& e) {
+        if (!out.stick_certain || !adhesive) return false;
+        const double qr2 = q_rupture * q_rupture, a_min = P.A * qr2;
+        const double flim_min = P.mu * P.pull_off;
+        const Modes& md = ode.rhs().m;
+        if (md.slide == Spring::slip || md.twist == Spring::slip || md.roll == Spring::slip) return false;
+        if (md.slide == Spring::stick && e.u_s.norm() > 0.25 * flim_min) return false;
+        if (md.twist == Spring::stick && std::abs(e.u_t) > 0.25 * P.twist_factor * a_min * flim_min) return false;
+        return !(md.roll == Spring::stick && e.u_r.norm() > 0.25 * 4.0 * P.pull_off * qr2 * q_rupture * P.theta_c * P.R);
+    };
+    auto over_time = [&](const Vec& y) { return y[T] - t_turn - sol.full_model_time; };
+    auto hands_over = [&](const Vec& y, const Eval& e) {
+        const auto osc = oscillation_energy(y, e);
+        return osc && (held(e) || *osc < sol.quasi_static_tolerance || over_time(y) > 0.0);
+    };
+    // where a sign change of g(y, f) within the last step fell, on the dense output where there is one
+    auto locate_dense = [&](auto g) {
+        if constexpr (requires { ode.locate_fn_dense(g); }) return ode.locate_fn_dense(g);
+        else return ode.locate_fn(g);
     };
     for (;;) {
         const bool certain_at_start = out.stick_certain;
@@ -536,11 +543,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             else consider(Ev::rupture, typename Ode::Located{ode.s_prev(), ya, ya});  // restarted on the rupture point
         }
         // Where an event that switches no model fell: on the dense output where there is one.
-        auto locate_booked = [&](auto pick) {
-            auto g = fn(pick);
-            if constexpr (requires { ode.locate_fn_dense(g); }) return ode.locate_fn_dense(g);
-            else return ode.locate_fn(g);
-        };
+        auto locate_booked = [&](auto pick) { return locate_dense(fn(pick)); };
         // The turn (p from + to -) is booked where it falls, without a restart, which would cost
         // a full step; so is a reversal of v_s . xi within a slip (see Modes::slip_path_sign).
         std::optional<typename Ode::Located> turn, reversal;
@@ -627,25 +630,59 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             ode.set_tolerances(rtol_after, atol_after);
         }
         if (ev == Ev::none) {
-            e0 = e1;
-            // The quasi-static model takes over (hands_over) judged at the step's end, and, with the
-            // stick certain before the turn, first at the located turn itself, the first instant it
-            // may: held's trial forces can grow through their bound after the turn, and a first
-            // judgement at whichever step end came next made the outcome follow the step sizes (bench
-            // oblique, v 0.05 m/s at 60 deg: rolled 7.9e-4 or 4.5e-3 rad, by the springs' tolerances).
-            const Vec* y_over = nullptr;
+            // The quasi-static model takes over where hands_over first holds, not at the step end after
+            // it (which made the outcome follow the step sizes: bench oblique, v 0.05 m/s at 60 deg,
+            // rolled 7.9e-4 or 4.5e-3 rad by the springs' tolerances; slower decays' roll lengths
+            // 1-2 % apart between tolerances): judged at the first instant it may, the later of the
+            // turn and the certain stick, where that fell in this step (held's trial forces can grow
+            // through their bound soon after), and at the step's end, where the oscillation's energy or
+            // the time spent, if they crossed their bounds within the step, are located on the dense
+            // output (held at the step's end counts there).
+            std::optional<typename Ode::Located> first;
             if (turn && certain_at_start) {
-                Eval et;
-                mdl.evaluate(turn->y, et, nullptr);
-                if (hands_over(turn->y, et, turn->y[T])) y_over = &turn->y;
+                first = *turn;
+            } else if (turned && out.stick_certain && !certain_at_start) {
+                first = locate_dense([&](const Vec& yy, const Vec&) { return yy[ED] - d_stick; });
+                if (turn && turn->s > first->s) first = *turn;
             }
-            if (!y_over && turned && hands_over(yb, e1, t_turn)) y_over = &yb;
-            if (y_over) {
+            std::optional<typename Ode::Located> at;
+            if (first) {
+                if (reversed && reversal->s <= first->s) mend_length(first->y);
+                Eval ef;
+                mdl.evaluate(first->y, ef, nullptr);
+                if (hands_over(first->y, ef)) at = first;
+            }
+            if (!at && turned && hands_over(yb, e1)) {
+                at = typename Ode::Located{ode.s(), yb, ode.f()};
+                if (!held(e1)) {
+                    auto osc_margin = [&](const Vec& yy, const Eval& ee) {
+                        const auto osc = oscillation_energy(yy, ee);
+                        return osc ? *osc - sol.quasi_static_tolerance : 1.0;
+                    };
+                    auto g_osc = [&](const Vec& yy, const Vec&) {
+                        Eval ee;
+                        mdl.evaluate(yy, ee, nullptr);
+                        return osc_margin(yy, ee);
+                    };
+                    auto g_time = [&](const Vec& yy, const Vec&) { return -over_time(yy); };
+                    const double from = first ? first->s : ode.s_prev();
+                    auto earliest = [&](auto g, double g_start, double g_end) {
+                        if (!(g_start > 0.0 && g_end <= 0.0)) return;
+                        const auto loc = locate_dense(g);
+                        if (loc.s >= from && loc.s < at->s) at = loc;
+                    };
+                    earliest(g_osc, osc_margin(ya, e0), osc_margin(yb, e1));
+                    earliest(g_time, -over_time(ya), -over_time(yb));
+                    if (reversed && reversal->s <= at->s && at->s < ode.s()) mend_length(at->y);
+                }
+            }
+            if (at) {
                 out.end = FullRun::End::quasi_static;
-                out.y = *y_over;
+                out.y = at->y;
                 out.stick_certain = true;
                 break;
             }
+            e0 = e1;
             continue;
         }
         // A spring's loading rate (in s-time, a factor d delta/dq) vanishes at the fold, so its
