@@ -544,6 +544,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         }
         // Where an event that switches no model fell: on the dense output where there is one.
         auto locate_booked = [&](auto pick) { return locate_dense(fn(pick)); };
+        // A switch's event: its state from a full step (locate_fn), g's end values from e0 and e1.
+        auto locate_switch = [&](auto pick) { return ode.locate_fn(fn(pick), pick(e0), pick(e1)); };
         // The turn (p from + to -) is booked where it falls, without a restart, which would cost
         // a full step; so is a reversal of v_s . xi within a slip (see Modes::slip_path_sign).
         std::optional<typename Ode::Located> turn, reversal;
@@ -562,29 +564,29 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             // g(e1) < 0 now switches at the step's start (locate_fn returns the start). (Not
             // merely g(e0) == 0: a re-stick leaves g = 0 too, and must not flip back at once.)
             const bool from_zero = e0.Flim == 0.0 && e0.u_s.norm() == 0.0;
-            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::slide_slip, ode.locate_fn(fn(g)));
-            else if (from_zero && g(e1) < 0) consider(Ev::slide_slip, ode.locate_fn(fn(g)));
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::slide_slip, locate_switch(g));
+            else if (from_zero && g(e1) < 0) consider(Ev::slide_slip, locate_switch(g));
         } else if (m.slide == Spring::slip && e1.rate_s <= 0) {
             // (only a downward crossing re-sticks: a slip entered with its loading rate already
             // below the limit's, as when the dashpot dominates a fast slip, goes on slipping, which
             // is what a time-stepped slider does step after step)
-            if (e0.rate_s > 0) consider(Ev::slide_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_s; })));
+            if (e0.rate_s > 0) consider(Ev::slide_stick, locate_switch([](const Eval& ee) { return ee.rate_s; }));
 
         }
         if (m.twist == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Mtc - std::abs(ee.u_t); };
             const bool from_zero = e0.Mtc == 0.0 && e0.u_t == 0.0;  // as for sliding (Hertz touch)
-            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::twist_slip, ode.locate_fn(fn(g)));
-            else if (from_zero && g(e1) < 0) consider(Ev::twist_slip, ode.locate_fn(fn(g)));
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::twist_slip, locate_switch(g));
+            else if (from_zero && g(e1) < 0) consider(Ev::twist_slip, locate_switch(g));
         } else if (m.twist == Spring::slip && e1.rate_t <= 0) {
-            if (e0.rate_t > 0) consider(Ev::twist_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_t; })));
+            if (e0.rate_t > 0) consider(Ev::twist_stick, locate_switch([](const Eval& ee) { return ee.rate_t; }));
 
         }
         if (m.roll == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Mrc - ee.u_r.norm(); };
-            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::roll_slip, ode.locate_fn(fn(g)));
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::roll_slip, locate_switch(g));
         } else if (m.roll == Spring::slip && e1.rate_r <= 0) {
-            if (e0.rate_r > 0) consider(Ev::roll_stick, ode.locate_fn(fn([](const Eval& ee) { return ee.rate_r; })));
+            if (e0.rate_r > 0) consider(Ev::roll_stick, locate_switch([](const Eval& ee) { return ee.rate_r; }));
 
         }
         if (hertz && !engaged && ya[Q] < q_engage && yb[Q] >= q_engage) consider(Ev::engage, ode.locate(Q, q_engage));

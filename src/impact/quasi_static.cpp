@@ -447,11 +447,13 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             if (ev == Ev::none || loc.s < s_ev) ev = kind, s_ev = loc.s, y_ev = loc.y;
         };
         auto located = [&](auto g) {
-            return ode.locate_fn([&, g](const Vec& yy, const Vec&) {
-                State ee;
-                mdl.evaluate(yy, ee);
-                return g(ee);
-            });
+            return ode.locate_fn(
+                [&, g](const Vec& yy, const Vec&) {
+                    State ee;
+                    mdl.evaluate(yy, ee);
+                    return g(ee);
+                },
+                g(e0), g(e1));
         };
         const Modes& m = mdl.m;
         auto g_norm = normal_margin;

@@ -204,7 +204,11 @@ public:
     // output's accuracy, 7th order), or from the dense output (EventState::dense_output).
     template <class G>
     Located locate_fn(G&& g, double g_tol = 0.0) {
-        const double glo = g(y_prev_, f_prev_), ghi = g(y_, f_);
+        return locate_fn(g, g(y_prev_, f_prev_), g(y_, f_), g_tol);
+    }
+    // The same with g's values at the step's ends given (the caller's evaluations there).
+    template <class G>
+    Located locate_fn(G&& g, double glo, double ghi, double g_tol = 0.0) {
         if ((glo > 0) == (ghi > 0)) return Located{s_prev_, y_prev_, f_prev_};  // no sign change: the start
         const double th = dense_root(g, glo, ghi, g_tol);
         Located out;

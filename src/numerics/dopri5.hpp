@@ -120,7 +120,12 @@ public:
     // |g| <= g_tol (at least event_root_tolerance) or a relative step-length bracket of 1e-14.
     template <class G>
     Located locate_fn(G&& g, double g_tol = 0.0) {
-        IllinoisBracket b{0.0, h_prev_, g(y_prev_, f_prev_), g(y_, f_)};
+        return locate_fn(g, g(y_prev_, f_prev_), g(y_, f_), g_tol);
+    }
+    // The same with g's values at the step's ends given (the caller's evaluations there).
+    template <class G>
+    Located locate_fn(G&& g, double g_start, double g_end, double g_tol = 0.0) {
+        IllinoisBracket b{0.0, h_prev_, g_start, g_end};
         Located out{s_, y_, f_};
         double h_last = -1.0;
         if ((b.glo > 0) == (b.ghi > 0)) {  // no sign change (a switch left g at rounding level): stay at the start
