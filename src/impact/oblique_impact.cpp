@@ -504,10 +504,11 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         const auto osc = oscillation_energy(y, e);
         return osc && (held(e) || *osc < sol.quasi_static_tolerance || over_time(y) > 0.0);
     };
-    // where a sign change of g(y, f) within the last step fell, on the dense output where there is one
-    auto locate_dense = [&](auto g) {
-        if constexpr (requires { ode.locate_fn_dense(g); }) return ode.locate_fn_dense(g);
-        else return ode.locate_fn(g);
+    // where a sign change of g(y, f) within the last step fell (from g_start to g_end), on the dense
+    // output where there is one
+    auto locate_dense = [&](auto g, double g_start, double g_end) {
+        if constexpr (requires { ode.locate_fn_dense(g, g_start, g_end); }) return ode.locate_fn_dense(g, g_start, g_end);
+        else return ode.locate_fn(g, g_start, g_end);
     };
     for (;;) {
         const bool certain_at_start = out.stick_certain;
@@ -543,7 +544,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             else consider(Ev::rupture, typename Ode::Located{ode.s_prev(), ya, ya});  // restarted on the rupture point
         }
         // Where an event that switches no model fell: on the dense output where there is one.
-        auto locate_booked = [&](auto pick) { return locate_dense(fn(pick)); };
+        auto locate_booked = [&](auto pick) { return locate_dense(fn(pick), pick(e0), pick(e1)); };
         // A switch's event: its state from a full step (locate_fn), g's end values from e0 and e1.
         auto locate_switch = [&](auto pick) { return ode.locate_fn(fn(pick), pick(e0), pick(e1)); };
         // The turn (p from + to -) is booked where it falls, without a restart, which would cost
@@ -644,7 +645,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             if (turn && certain_at_start) {
                 first = *turn;
             } else if (turned && out.stick_certain && !certain_at_start) {
-                first = locate_dense([&](const Vec& yy, const Vec&) { return yy[ED] - d_stick; });
+                first = locate_dense([&](const Vec& yy, const Vec&) { return yy[ED] - d_stick; }, ya[ED] - d_stick,
+                                     yb[ED] - d_stick);
                 if (turn && turn->s > first->s) first = *turn;
             }
             std::optional<typename Ode::Located> at;
@@ -670,7 +672,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                     const double from = first ? first->s : ode.s_prev();
                     auto earliest = [&](auto g, double g_start, double g_end) {
                         if (!(g_start > 0.0 && g_end <= 0.0)) return;
-                        const auto loc = locate_dense(g);
+                        const auto loc = locate_dense(g, g_start, g_end);
                         if (loc.s >= from && loc.s < at->s) at = loc;
                     };
                     earliest(g_osc, osc_margin(ya, e0), osc_margin(yb, e1));

@@ -226,7 +226,10 @@ public:
     // beyond the dense output's three (once per step) and g's.
     template <class G>
     Located locate_fn_dense(G&& g, double g_tol = 0.0) {
-        const double glo = g(y_prev_, f_prev_), ghi = g(y_, f_);
+        return locate_fn_dense(g, g(y_prev_, f_prev_), g(y_, f_), g_tol);
+    }
+    template <class G>
+    Located locate_fn_dense(G&& g, double glo, double ghi, double g_tol = 0.0) {
         if ((glo > 0) == (ghi > 0)) return Located{s_prev_, y_prev_, f_prev_};
         const double th = dense_root(g, glo, ghi, g_tol);
         if (th >= 1.0) return Located{s_, y_, f_};
