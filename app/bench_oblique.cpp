@@ -98,11 +98,15 @@ int bench_oblique(const BenchOptions& opt) {
     }
 
     nlohmann::json rows = nlohmann::json::array();
+    const auto rebounds = std::count_if(reference.begin(), reference.end(),
+                                        [](const ObliqueResult& r) { return r.outcome == ObliqueOutcome::rebound; });
     std::string text = fmt::format(
-        "fiberstick bench oblique: {} rebounds (v 0.5-3 m/s, angle 15-85 deg, spin 0 and 1e5 rad/s), polystyrene on glass,\n"
-        "sliding mu 0.3, rolling theta_c 0.01, twisting on; errors against rtol 1e-12 (|dv|/|v_in|, r_p |dw|/|v_in|)\n"
+        "fiberstick bench oblique: {} impacts (v 0.5-3 m/s, angle 15-85 deg, spin 0 and 1e5 rad/s), polystyrene on glass,\n"
+        "sliding mu 0.3, rolling theta_c 0.01, twisting on; {} rebound, {} stick (at rest: their exit errors are 0, their\n"
+        "evaluations count); errors against rtol 1e-12 (|dv|/|v_in|, r_p |dw|/|v_in|); steps and rhs_evals per impact\n"
         "{:<38} {:>8} {:>14} {:>14} {:>14} {:>12} {:>12}\n",
-        cases.size(), "method", "rtol", "median_us", "max_err_v", "max_err_spin", "steps", "rhs_evals");
+        cases.size(), rebounds, cases.size() - rebounds, "method", "rtol", "median_us", "max_err_v", "max_err_spin", "steps",
+        "rhs_evals");
     using EventState = ContactSolverSpec::EventState;
     struct Config {
         ContactMethod method;

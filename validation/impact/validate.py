@@ -627,7 +627,7 @@ def step_workprec(a):
             pts.append(dict(method=f"{name}: exit spin (r_p|Δω|/|v|)", setting=f"rtol {r['rtol_or_case']}",
                             time=t, error=float(r["max_error_spin"])))
     png2 = os.path.join(OUT, "work_precision_oblique.png")
-    plot_generic(pts, png2, "median time per oblique impact (µs)", "max error over 36 rebounds (relative to |v_in|)",
+    plot_generic(pts, png2, "median time per oblique impact (µs)", "max error of the 22 rebounds among 36 impacts (relative to |v_in|)",
                  "Oblique 3-D impacts (sliding, rolling, twisting): errors against rtol 1e-12")
     info["oblique_csv"], info["oblique_png"] = REL(c2), REL(png2)
     # flight
@@ -1086,8 +1086,9 @@ def step_report(a):
           g(fl(v3, "median_time_us")), g(fl(v3, "max_error_e")), g(fl(v4, "median_time_us")), g(fl(v4, "max_error_e"))))
     A("")
     A(f"**Oblique 3-D impacts** — `fiberstick bench oblique --csv {W['oblique_csv']}` ({W['oblique_seconds']:.0f} s): "
-      "36 rebounds of the PS-on-glass pair (v 0.5–3 m/s, angle 15–85°, spin 0 and 1e5 rad/s), sliding μ 0.3, "
-      "rolling θ_c 0.01, twisting on; errors against rtol 1e-12; then stuck particles resolved to rest.")
+      "36 impacts of the PS-on-glass pair (v 0.5–3 m/s, angle 15–85°, spin 0 and 1e5 rad/s), sliding μ 0.3, "
+      "rolling θ_c 0.01, twisting on: 22 rebound and 14 stick (at rest, their exit errors are 0; their evaluations count); "
+      "errors of the exit velocity and spin against rtol 1e-12; then stuck particles resolved to rest.")
     A("")
     A("| case | rtol / case | median (or CPU) µs | max error of exit velocity (/\\|v_in\\|) | max error of spin (r_p\\|Δω\\|/\\|v_in\\|) |")
     A("|---|---|---|---|---|")
