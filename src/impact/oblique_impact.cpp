@@ -626,8 +626,14 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             ++out.slip_reversals;
             mdl.m.slip_path_sign = -mdl.m.slip_path_sign;
             mend_length(y_ev);
+            if (turn && turn->s >= reversal->s) mend_length(turn->y);  // (its copy predates the booking)
             if (ev == Ev::none) ode.set_quadrature(LS, y_ev[LS], -ode.f()[LS]);
         }
+        // A state located on the dense output after that booking: mended if it lies past the reversal
+        // (the step's end itself, y(), already is).
+        auto mend_located = [&](typename Ode::Located& l) {
+            if (reversed && reversal->s <= l.s && l.s < ode.s()) mend_length(l.y);
+        };
         if (adhesive && !out.stick_certain && y_ev[ED] >= d_stick) {
             out.stick_certain = true;
             ode.set_tolerances(rtol_after, atol_after);
@@ -647,11 +653,11 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             } else if (turned && out.stick_certain && !certain_at_start) {
                 first = locate_dense([&](const Vec& yy, const Vec&) { return yy[ED] - d_stick; }, ya[ED] - d_stick,
                                      yb[ED] - d_stick);
+                mend_located(*first);
                 if (turn && turn->s > first->s) first = *turn;
             }
             std::optional<typename Ode::Located> at;
             if (first) {
-                if (reversed && reversal->s <= first->s) mend_length(first->y);
                 Eval ef;
                 mdl.evaluate(first->y, ef, nullptr);
                 if (hands_over(first->y, ef)) at = first;
@@ -677,7 +683,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                     };
                     earliest(g_osc, osc_margin(ya, e0), osc_margin(yb, e1));
                     earliest(g_time, -over_time(ya), -over_time(yb));
-                    if (reversed && reversal->s <= at->s && at->s < ode.s()) mend_length(at->y);
+                    mend_located(*at);
                 }
             }
             if (at) {
