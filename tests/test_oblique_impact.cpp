@@ -194,6 +194,36 @@ TEST(ObliqueImpact, GrossSlidingImpulseHertzExact) {
     }
 }
 
+// mu_f = 0 is a frictionless contact: sliding and twisting are left out (their limits scale with mu_f;
+// integrated with a zero limit, the slider's direction equation divided by it and the step size
+// underflowed). Closed form on a flat target: no tangential impulse, so v_t and the spin stay as they
+// came in, and the normal restitution is that of the normal episode; with rolling on and no spin,
+// nothing loads the rolling spring either.
+TEST(ObliqueImpact, ZeroFrictionIsFrictionless) {
+    const Case k = make_case(sliding(0.0) + kTwisting + rolling(0.01) + kDamped);
+    EXPECT_TRUE(k.c.frictionless);
+    EXPECT_FALSE(k.c.sliding.has_value());
+    EXPECT_FALSE(k.c.twisting.has_value());
+    ASSERT_TRUE(k.c.rolling.has_value());
+    const Case normal = make_case(kDamped);
+    for (double angle : {30.0, 70.0}) {
+        const ParticleState in = touch_of(k, 2.0, angle);
+        const ObliqueResult o = resolve_oblique_impact(k.c, k.target, in, nullptr, k.sol);
+        ASSERT_EQ(o.outcome, ObliqueOutcome::rebound) << describe(o);
+        EXPECT_NEAR(o.exit.velocity.x(), in.velocity.x(), 1e-10 * std::abs(in.velocity.x())) << describe(o);
+        EXPECT_EQ(o.exit.velocity.y(), 0.0);
+        EXPECT_NEAR(o.exit.spin.norm(), 0.0, 1e-6);
+        EXPECT_EQ(o.energy.sliding, 0.0);
+        EXPECT_EQ(o.energy.twisting, 0.0);
+        const ObliqueResult n = resolve_oblique_impact(normal.c, normal.target, in, nullptr, normal.sol);
+        EXPECT_NEAR(o.exit.velocity.z(), n.exit.velocity.z(), 1e-8 * std::abs(n.exit.velocity.z())) << describe(o);
+    }
+    const auto models = describe_models(k.c, k.scene.solver.contact, ImpactMode::integrate);
+    bool named = false;
+    for (const auto& m : models) named |= m.piece == "sliding" && m.choice.find("frictionless") != std::string::npos;
+    EXPECT_TRUE(named);
+}
+
 // JKR: at touch the limit is mu (10/9) F_C > 0 while the spring starts relaxed (and with alpha = 0
 // there is no tangential dashpot), so the contact point is held for the loading time
 // t1 = F_lim / (k_T v_s) before it slips. Over that time the tangential force k_T v_s t stays

@@ -65,6 +65,13 @@ ContactSetup make_contact_setup(const Scene& scene) {
     c.first_contact_loss = scene.contact.first_contact_loss;
     c.sliding = scene.contact.sliding;
     c.twisting = scene.contact.twisting;
+    // mu_f = 0 is a frictionless contact: no tangential force, and no twisting moment (its limit
+    // scales with mu_f). Left out, not integrated with zero limits (a slip direction is undefined
+    // there: the slider's equations divide by its limit).
+    if (c.sliding && c.sliding->friction == 0.0) {
+        c.sliding.reset(), c.twisting.reset();
+        c.frictionless = true;
+    }
     c.rolling = scene.contact.rolling;
     c.particle_radius = 0.5 * d;
     if (scene.contact.damping) {

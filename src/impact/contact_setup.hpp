@@ -22,6 +22,7 @@ struct ContactSetup {
     std::optional<SlidingSpec> sliding;
     std::optional<TwistingSpec> twisting;
     std::optional<RollingSpec> rolling;
+    bool frictionless = false;  // the scene's friction is 0: sliding and twisting (whose limits it scales) are off
     bool tangential() const { return sliding || twisting || rolling; }
     double particle_radius = 0.0;   // r_p, the lever arm of the tangential force
 

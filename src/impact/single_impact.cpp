@@ -192,6 +192,8 @@ std::vector<ModelReference> describe_models(const ContactSetup& c, const Contact
                                  "stick-slip switches located as events",
                                  c.sliding->friction),
                      "Cundall & Strack 1979, Geotechnique 29:47; Marshall 2009 eq. 43"});
+    if (c.frictionless)
+        m.push_back({"sliding", "frictionless (mu_f = 0): no tangential force; twisting, whose limit scales with mu_f, off too", "-"});
     if (c.twisting)
         m.push_back({"twisting",
                      fmt::format("k_Q = k_T a^2/2, eta_Q = eta_T a^2/2, limit {} mu_f |F_ne + 2 F_C|",
