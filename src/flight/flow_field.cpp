@@ -107,7 +107,11 @@ constexpr double kMinS = 1e-6;
 class CylinderField final : public FlowField {
 public:
     CylinderField(std::string name, double a, double U, Coefficients c, Domain d)
-        : FlowField(a, U), name_(std::move(name)), inv_a_(1.0 / a), c_(c), has_log_(c.log != 0.0), d_(d) {}
+        : FlowField(a, U), name_(std::move(name)), inv_a_(1.0 / a), c_(c), has_log_(c.log != 0.0), d_(d) {
+        // F(1) and F'(1) at the wall (0 for the viscous fields, 0 and 2 for potential flow)
+        wall_F_ = c_.m + c_.one + c_.cube, wall_dF_ = -c_.m + c_.one + 3.0 * c_.cube + c_.log;
+        if (std::abs(wall_F_) < 1e-12 && std::abs(wall_dF_) < 1e-12) wall_F_ = wall_dF_ = 0.0;  // no-slip: exactly 0 at the wall
+    }
 
     std::string name() const override { return name_; }
 
@@ -153,29 +157,9 @@ public:
         return in;
     }
 
-    // psi = U0 a F(rho) sin(theta), theta = pi - phi: u_r = -U0 F/rho cos(phi), u_phi = U0 F' sin(phi).
-    // F(1 + s) and F'(1 + s) are summed as differences from their values at the wall, term by
-    // term in s (log1p, expanded powers), so they keep full relative accuracy as s -> 0.
-    PolarFlowSample sample_polar(double gap, double phi) const override {
-        const double U = velocity(), s = gap, rho = 1.0 + s, c = std::cos(phi), sn = std::sin(phi);
-        const double l1p = std::log1p(s);
-        // F(1) and F'(1) at the wall (0 for the viscous fields, 0 and 2 for potential flow)
-        double F1 = c_.m + c_.one + c_.cube, dF1 = -c_.m + c_.one + 3.0 * c_.cube + c_.log;
-        if (std::abs(F1) < 1e-12 && std::abs(dF1) < 1e-12) F1 = dF1 = 0.0;  // no-slip: exactly 0 at the wall
-        double F = F1 - c_.m * s / rho + c_.one * s + c_.cube * s * (3.0 + s * (3.0 + s));
-        double dF = dF1 + c_.m * s * (2.0 + s) / (rho * rho) + 3.0 * c_.cube * s * (2.0 + s);
-        if (has_log_) F += c_.log * rho * l1p, dF += c_.log * l1p;
-        const double d2F = 2.0 * c_.m / (rho * rho * rho) + 6.0 * c_.cube * rho + (has_log_ ? c_.log / rho : 0.0);
-        PolarFlowSample p;
-        p.cos_phi = c, p.sin_phi = sn;
-        p.ur = -U * F / rho * c;
-        p.uphi = U * dF * sn;
-        p.dur_ds = -U * c * (dF / rho - F / (rho * rho));
-        p.dur_dphi = U * F / rho * sn;
-        p.duphi_ds = U * d2F * sn;
-        p.duphi_dphi = U * dF * c;
-        return p;
-    }
+    // (polar() below: forms that keep full relative accuracy as s -> 0)
+    PolarFlowSample sample_polar(double gap, double phi) const override { return polar<true>(gap, phi); }
+    PolarFlowSample velocity_polar(double gap, double phi) const override { return polar<false>(gap, phi); }
 
     Eigen::Vector2d inlet_point(double psi) const override {
         const double U = velocity();
@@ -228,6 +212,32 @@ public:
     }
 
 private:
+    // psi = U0 a F(rho) sin(theta), theta = pi - phi: u_r = -U0 F/rho cos(phi), u_phi = U0 F' sin(phi).
+    // F(1 + s) and F'(1 + s) are summed as differences from their values at the wall, term by
+    // term in s (log1p, expanded powers), so they keep full relative accuracy as s -> 0.
+    // Gradient: also the four derivatives of (u_r, u_phi) in (s, phi).
+    template <bool Gradient>
+    PolarFlowSample polar(double gap, double phi) const {
+        const double U = velocity(), s = gap, rho = 1.0 + s, c = std::cos(phi), sn = std::sin(phi);
+        double F = wall_F_ - c_.m * s / rho + c_.one * s + c_.cube * s * (3.0 + s * (3.0 + s));
+        double dF = wall_dF_ + c_.m * s * (2.0 + s) / (rho * rho) + 3.0 * c_.cube * s * (2.0 + s);
+        if (has_log_) {
+            const double l1p = std::log1p(s);
+            F += c_.log * rho * l1p, dF += c_.log * l1p;
+        }
+        PolarFlowSample p;
+        p.cos_phi = c, p.sin_phi = sn;
+        p.ur = -U * F / rho * c;
+        p.uphi = U * dF * sn;
+        if constexpr (Gradient) {
+            const double d2F = 2.0 * c_.m / (rho * rho * rho) + 6.0 * c_.cube * rho + (has_log_ ? c_.log / rho : 0.0);
+            p.dur_ds = -U * c * (dF / rho - F / (rho * rho));
+            p.dur_dphi = U * F / rho * sn;
+            p.duphi_ds = U * d2F * sn;
+            p.duphi_dphi = U * dF * c;
+        }
+        return p;
+    }
     double G(double s) const {
         s = std::max(s, kMinS);
         double g = c_.m / s + c_.one + c_.cube * s;
@@ -245,6 +255,7 @@ private:
     Coefficients c_;
     bool has_log_;
     Domain d_;
+    double wall_F_ = 0.0, wall_dF_ = 0.0;  // F(1), F'(1)
 };
 
 // Open fields: the inlet plane x = -L, the window |y| <= L, the exit box 1.5 L. The streamlines

@@ -45,6 +45,9 @@ public:
     // forms that keep full relative accuracy as s -> 0 (a Cartesian point cannot resolve gaps
     // below ~1e-16 a_f).
     virtual PolarFlowSample sample_polar(double gap, double phi) const;
+    // Only ur, uphi and the angle's cosine and sine of sample_polar (the flight's right-hand side
+    // needs no gradient); the default is sample_polar itself.
+    virtual PolarFlowSample velocity_polar(double gap, double phi) const { return sample_polar(gap, phi); }
     virtual double stream_function(const Eigen::Vector2d& x) const = 0;  // m^2/s; psi = U0 y far upstream
     // Inside the flow domain (cell: r <= b; open fields: within the box the field is valid in).
     // The fiber itself (r < a_f) counts as inside: contact is the trajectory's business.

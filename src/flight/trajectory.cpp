@@ -107,7 +107,7 @@ struct FlightSystem final : sundials::OdeSystem {
         return Eigen::Vector3d(u.ur / U - y[2], u.uphi / U - (1.0 + y[0]) * y[3], n == 6 ? -y[5] : 0.0);
     }
     void rhs(double, const double* y, double* f) override {
-        const PolarFlowSample u = flow->sample_polar(y[0], y[1]);
+        const PolarFlowSample u = flow->velocity_polar(y[0], y[1]);
         const double rho = 1.0 + y[0], c = u.cos_phi, sn = u.sin_phi;
         const Eigen::Vector3d w = slip(y, u);
         const double k = drag_factor(w) / p.stokes_radius;
