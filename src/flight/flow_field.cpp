@@ -48,6 +48,7 @@
 #include "flight/flow_field.hpp"
 
 #include "core/errors.hpp"
+#include "numerics/sin_cos.hpp"
 
 #include <fmt/format.h>
 
@@ -218,7 +219,8 @@ private:
     // Gradient: also the four derivatives of (u_r, u_phi) in (s, phi).
     template <bool Gradient>
     PolarFlowSample polar(double gap, double phi) const {
-        const double U = velocity(), s = gap, rho = 1.0 + s, c = std::cos(phi), sn = std::sin(phi);
+        const double U = velocity(), s = gap, rho = 1.0 + s;
+        const auto [sn, c] = numerics::sin_cos(phi);
         double F = wall_F_ - c_.m * s / rho + c_.one * s + c_.cube * s * (3.0 + s * (3.0 + s));
         double dF = wall_dF_ + c_.m * s * (2.0 + s) / (rho * rho) + 3.0 * c_.cube * s * (2.0 + s);
         if (has_log_) {
