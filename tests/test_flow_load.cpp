@@ -94,3 +94,49 @@ TEST(FlowLoad, ExpandedLoadWithinItsErrorBoundNearTheFiber) {
         }
     }
 }
+
+// The affine form the contact's right-hand side evaluates (AffineLoad) is the expanded load itself,
+// rearranged: equal to at() up to rounding for points within its radius, about the point asked.
+// Schiller-Naumann drag is not linear in the slip: no affine form; a constant load is one.
+TEST(FlowLoad, AffineFormIsTheExpandedLoad) {
+    const auto flow = field(FlowModel::kuwabara);
+    const ParticleInFlow p = sphere(3e-6);
+    const FlowLoad exact(*flow, p, kMu);
+    const double a = 0.5 * kFiber, radius = 1e-4 * a, r = a + p.radius;
+    const ExpandedFlowLoad expanded(exact, radius);
+    for (double angle : {0.1, 0.8, 1.6}) {
+        const Vector3d x0(-r * std::cos(angle), r * std::sin(angle), 2e-6);
+        const long before = expanded.samples();
+        const std::optional<impact::AffineLoad> af = expanded.affine_about(x0);
+        ASSERT_TRUE(af.has_value());
+        EXPECT_EQ(expanded.samples(), before + 1);  // a new expansion about x0
+        EXPECT_EQ(af->centre, Vector2d(x0.x(), x0.y()));
+        EXPECT_EQ(af->radius, radius);
+        for (int k = 0; k < 8; ++k) {
+            const double phi = 0.8 * k;
+            const Vector3d x = x0 + 0.9 * radius * Vector3d(std::cos(phi), std::sin(phi), 0.3);
+            const Vector3d v(0.01 * k, -0.02, 0.005), w(1e3, -2e4, 3e4 * k);
+            const impact::Load l = expanded.at(0.0, x, v, w);  // within the radius: the same expansion
+            const Vector2d dx = Vector2d(x.x(), x.y()) - af->centre;
+            const Vector3d force = af->force0 + af->force_gradient * dx - af->force_per_velocity * v;
+            Vector3d torque = af->torque0 - af->torque_per_spin * w;
+            torque.z() += af->torque_z_gradient.dot(dx);
+            EXPECT_LE((force - l.force).norm(), 1e-13 * l.force.norm()) << "angle " << angle << ", point " << k;
+            EXPECT_LE((torque - l.torque).norm(), 1e-13 * l.torque.norm()) << "angle " << angle << ", point " << k;
+        }
+        EXPECT_EQ(expanded.samples(), before + 1);
+    }
+    ParticleInFlow sn = p;
+    sn.schiller_naumann = true;
+    const FlowLoad nonlinear(*flow, sn, kMu);
+    EXPECT_FALSE(ExpandedFlowLoad(nonlinear, radius).affine_about(Vector3d(-r, 0.0, 0.0)).has_value());
+    EXPECT_FALSE(exact.affine_about(Vector3d(-r, 0.0, 0.0)).has_value());  // the exact field: only at()
+    impact::Load c;
+    c.force = Vector3d(1e-9, -2e-9, 3e-9), c.torque = Vector3d(0.0, 4e-15, 0.0);
+    const std::optional<impact::AffineLoad> constant = impact::ConstantLoad(c).affine_about(Vector3d::Zero());
+    ASSERT_TRUE(constant.has_value());
+    EXPECT_EQ(constant->force0, c.force);
+    EXPECT_EQ(constant->torque0, c.torque);
+    EXPECT_EQ(constant->force_per_velocity, 0.0);
+    EXPECT_TRUE(std::isinf(constant->radius));
+}

@@ -363,6 +363,38 @@ ObliqueResult rest_under(const Case& k, const Vector3d& force, const Vector3d& t
 }
 }  // namespace
 
+// The contact model evaluates a load with an affine form (AffineLoad) in its own units, others through
+// at(): the same constant load both ways gives the same impact, to rounding.
+namespace {
+class AtOnlyLoad final : public ExternalLoad {
+public:
+    explicit AtOnlyLoad(const Load& l) : l_(l) {}
+    Load at(double, const Vector3d&, const Vector3d&, const Vector3d&) const override { return l_; }
+
+private:
+    Load l_;
+};
+}  // namespace
+
+TEST(ObliqueImpact, AffineLoadAndAtAgree) {
+    const Case k = make_case(kDamped + sliding(0.3) + kTwisting + rolling(0.01));
+    const double FC = k.c.pull_off_force;
+    const Load l{Vector3d(0.05 * FC, -0.02 * FC, 0.1 * FC), Vector3d(0, 0.01 * FC * 2.5e-6, 0)};
+    const ConstantLoad affine(l);
+    const AtOnlyLoad at_only(l);
+    ASSERT_TRUE(affine.affine_about(Vector3d::Zero()).has_value());
+    ASSERT_FALSE(at_only.affine_about(Vector3d::Zero()).has_value());
+    for (double v : {0.3, 2.0}) {
+        const ParticleState in = touch_of(k, v, 40.0, Vector3d(1e4, 2e4, 0));
+        const ObliqueResult a = resolve_oblique_impact(k.c, k.target, in, &affine, k.sol);
+        const ObliqueResult b = resolve_oblique_impact(k.c, k.target, in, &at_only, k.sol);
+        ASSERT_EQ(a.outcome, b.outcome) << describe(a) << " / " << describe(b);
+        EXPECT_LE((a.exit.velocity - b.exit.velocity).norm(), 1e-12 * v) << describe(a);
+        EXPECT_LE((a.exit.position - b.exit.position).norm(), 1e-12 * k.c.particle_radius) << describe(a);
+        EXPECT_NEAR(a.energy.external_work, b.energy.external_work, 1e-12 * a.energy.reference) << describe(a);
+    }
+}
+
 TEST(ObliqueImpact, StaticThresholdNormalPullOff) {
     // load control: no equilibrium beyond a normal pull of F_C
     Case k = make_case(kDamped + sliding(0.3) + kTight);

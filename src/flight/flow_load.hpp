@@ -27,6 +27,11 @@ public:
         return l;
     }
     const FlowField& flow() const { return *flow_; }
+    // The load in affine form with the fluid's velocity and vorticity expanded about `centre`
+    // (u = u0 + grad u (x - centre), omega_f = omega_0 + grad omega_f . (x - centre)), valid within
+    // `radius`; nullopt with Schiller-Naumann drag (not linear in the slip).
+    std::optional<impact::AffineLoad> affine(const FlowSample& at_centre, const Eigen::Vector2d& vorticity_gradient,
+                                             const Eigen::Vector2d& centre, double radius) const;
 
 private:
     double schiller_naumann_factor(const Eigen::Vector3d& rel) const;  // f(Re_p) at the slip rel
@@ -51,9 +56,12 @@ public:
     ExpandedFlowLoad(const FlowLoad& exact, double radius);  // radius in m, > 0
     impact::Load at(double t, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
                     const Eigen::Vector3d& omega) const override;
+    // A new expansion about x (as at() makes where it leaves the radius), in affine form.
+    std::optional<impact::AffineLoad> affine_about(const Eigen::Vector3d& x) const override;
     long samples() const { return samples_; }  // expansions made so far (3 field samples each)
 
 private:
+    void expand_about(const Eigen::Vector2d& p) const;
     const FlowLoad* exact_;
     double radius2_;
     mutable bool have_ = false;

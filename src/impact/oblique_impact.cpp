@@ -257,9 +257,19 @@ struct FullModel {
             e.Mr = -e.u_r;
         }
         if (p.load) {
-            const Load l = p.load->at(y[T] * p.Tu, p.x0 + p.L * Xd, v * p.vu, Om * p.inv_Tu);
-            e.ext.force = l.force * p.inv_Fu;
-            e.ext.torque = l.torque * p.inv_FuL;
+            // the load's affine form in these units where it has one (refreshed beyond its radius)
+            if (affine.usable && (!affine.have || (Xd.template head<2>() - affine.centre).squaredNorm() > affine.radius2))
+                refresh_affine(Xd);
+            if (affine.usable) {
+                const Eigen::Vector2d dx = Xd.template head<2>() - affine.centre;
+                e.ext.force = affine.force0 + affine.force_gradient * dx - affine.force_per_velocity * v;
+                e.ext.torque = affine.torque0 - affine.torque_per_spin * Om;
+                e.ext.torque.z() += affine.torque_z_gradient.dot(dx);
+            } else {
+                const Load l = p.load->at(y[T] * p.Tu, p.x0 + p.L * Xd, v * p.vu, Om * p.inv_Tu);
+                e.ext.force = l.force * p.inv_Fu;
+                e.ext.torque = l.torque * p.inv_FuL;
+            }
         } else {
             e.ext = Load{};
         }
@@ -324,6 +334,33 @@ struct FullModel {
         d[LS] = m.slide == Spring::slip ? g * m.slip_path_sign * slip_path_sign_at(e.vs, xi) * e.vs.norm() : 0.0;
         d[LR] = g * e.Om_r.norm();
         d[LT] = g * std::abs(e.Om_t);
+    }
+    // The external load's affine form (AffineLoad) in normalised units, about a centre in X.
+    struct NormalisedAffineLoad {
+        bool usable = true, have = false;
+        Vector3d force0, torque0;
+        Eigen::Matrix<double, 3, 2> force_gradient;
+        Eigen::Vector2d torque_z_gradient, centre;
+        double force_per_velocity = 0.0, torque_per_spin = 0.0, radius2 = 0.0;
+    };
+    mutable NormalisedAffineLoad affine{};
+    void refresh_affine(const Vector3d& Xd) const {
+        const Params& p = *P;
+        const std::optional<AffineLoad> a = p.load->affine_about(p.x0 + p.L * Xd);
+        if (!a) {
+            affine.usable = false;
+            return;
+        }
+        const double per_length = 1.0 / p.L;
+        affine.have = true;
+        affine.force0 = a->force0 * p.inv_Fu;
+        affine.force_gradient = a->force_gradient * (p.L * p.inv_Fu);
+        affine.force_per_velocity = a->force_per_velocity * p.vu * p.inv_Fu;
+        affine.torque0 = a->torque0 * p.inv_FuL;
+        affine.torque_z_gradient = a->torque_z_gradient * (p.L * p.inv_FuL);
+        affine.torque_per_spin = a->torque_per_spin * p.inv_Tu * p.inv_FuL;
+        affine.centre = (a->centre - p.x0.template head<2>()) * per_length;
+        affine.radius2 = a->radius * per_length * a->radius * per_length;
     }
     // The last right-hand side's evaluation: after an accepted dopri5 step that is the state at
     // the step's end (first-same-as-last), so the event checks need no evaluation of their own.
