@@ -146,6 +146,7 @@ struct Params {
     double L = 1.0, Tu = 1.0, Fu = 1.0;
     // reciprocals for the right-hand side (set with the above by make_frame)
     double inv_I = 1.0, vu = 1.0, inv_Tu = 1.0, inv_Fu = 1.0, inv_FuL = 1.0;
+    ScaledAffineLoad::Units load_units;  // the state's units for the load's affine form (origin x0)
 };
 
 // Everything the right-hand side computes at a state, for events and mode switches.
@@ -257,15 +258,7 @@ struct FullModel {
             e.Mr = -e.u_r;
         }
         if (p.load) {
-            // the load's affine form in these units where it has one (refreshed beyond its radius)
-            if (affine.usable && (!affine.have || (Xd.template head<2>() - affine.centre).squaredNorm() > affine.radius2))
-                refresh_affine(Xd);
-            if (affine.usable) {
-                const Eigen::Vector2d dx = Xd.template head<2>() - affine.centre;
-                e.ext.force = affine.force0 + affine.force_gradient * dx - affine.force_per_velocity * v;
-                e.ext.torque = affine.torque0 - affine.torque_per_spin * Om;
-                e.ext.torque.z() += affine.torque_z_gradient.dot(dx);
-            } else {
+            if (!affine.evaluate(*p.load, p.load_units, Xd, v, Om, e.ext)) {
                 const Load l = p.load->at(y[T] * p.Tu, p.x0 + p.L * Xd, v * p.vu, Om * p.inv_Tu);
                 e.ext.force = l.force * p.inv_Fu;
                 e.ext.torque = l.torque * p.inv_FuL;
@@ -335,33 +328,8 @@ struct FullModel {
         d[LR] = g * e.Om_r.norm();
         d[LT] = g * std::abs(e.Om_t);
     }
-    // The external load's affine form (AffineLoad) in normalised units, about a centre in X.
-    struct NormalisedAffineLoad {
-        bool usable = true, have = false;
-        Vector3d force0, torque0;
-        Eigen::Matrix<double, 3, 2> force_gradient;
-        Eigen::Vector2d torque_z_gradient, centre;
-        double force_per_velocity = 0.0, torque_per_spin = 0.0, radius2 = 0.0;
-    };
-    mutable NormalisedAffineLoad affine{};
-    void refresh_affine(const Vector3d& Xd) const {
-        const Params& p = *P;
-        const std::optional<AffineLoad> a = p.load->affine_about(p.x0 + p.L * Xd);
-        if (!a) {
-            affine.usable = false;
-            return;
-        }
-        const double per_length = 1.0 / p.L;
-        affine.have = true;
-        affine.force0 = a->force0 * p.inv_Fu;
-        affine.force_gradient = a->force_gradient * (p.L * p.inv_Fu);
-        affine.force_per_velocity = a->force_per_velocity * p.vu * p.inv_Fu;
-        affine.torque0 = a->torque0 * p.inv_FuL;
-        affine.torque_z_gradient = a->torque_z_gradient * (p.L * p.inv_FuL);
-        affine.torque_per_spin = a->torque_per_spin * p.inv_Tu * p.inv_FuL;
-        affine.centre = (a->centre - p.x0.template head<2>()) * per_length;
-        affine.radius2 = a->radius * per_length * a->radius * per_length;
-    }
+    // the external load's affine form in these units (Params::load_units)
+    mutable ScaledAffineLoad affine{};
     // The last right-hand side's evaluation: after an accepted dopri5 step that is the state at
     // the step's end (first-same-as-last), so the event checks need no evaluation of their own.
     mutable Eval last{};
@@ -840,6 +808,7 @@ Frame make_frame(const ContactSetup& c, const TargetGeometry& target, const Part
     P.base = (touch.position - target.point) / u.length;
     P.load = load;
     P.x0 = touch.position;
+    P.load_units = {P.x0, P.L, P.vu, P.inv_Tu, P.Fu, P.Fu * P.L};
     const EpisodeGeometry geo = episode_geometry(fr.pr);
     fr.q_start = geo.q_start, fr.q_rupture = geo.q_rupture;
     // Hertz: separation at delta = 0 is q = 0, where dt/ds = 4 q^3 vanishes; a tangential

@@ -51,6 +51,7 @@ struct Setup {
     const ExternalLoad* load = nullptr;
     Vector3d origin = Vector3d::Zero();  // the target's point, m
     double rp = 1.0, tr = 1.0, Fr = 1.0, t0 = 0.0;
+    ScaledAffineLoad::Units load_units;  // the state's units for the load's affine form
 };
 
 struct State {
@@ -105,8 +106,10 @@ struct Model {
         e.Om_t = Om.dot(n);
         e.Om_r = Om - e.Om_t * n;
         if (s.load) {
-            const Load l = s.load->at(s.t0 + y[T] * s.tr, s.origin + s.rp * x, v * (s.rp / s.tr), Om / s.tr);
-            e.ext.force = l.force / s.Fr, e.ext.torque = l.torque / (s.Fr * s.rp);
+            if (!affine.evaluate(*s.load, s.load_units, x, v, Om, e.ext)) {
+                const Load l = s.load->at(s.t0 + y[T] * s.tr, s.origin + s.rp * x, v * (s.rp / s.tr), Om / s.tr);
+                e.ext.force = l.force / s.Fr, e.ext.torque = l.torque / (s.Fr * s.rp);
+            }
         } else {
             e.ext = Load{};
         }
@@ -222,6 +225,7 @@ struct Model {
     // the step's end (first-same-as-last), so the event checks need no evaluation of their own.
     mutable State last{};
     mutable double fn_guess = std::numeric_limits<double>::quiet_NaN();  // F_N of the last nonlinear solve
+    mutable ScaledAffineLoad affine{};  // the external load's affine form (Setup::load_units)
     void operator()(const Vec& y, Vec& f) const {
         State& e = last;
         evaluate(y, e);
@@ -357,6 +361,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     s.I = c.moment_of_inertia / (m * s.rp * s.rp);
     s.load = load;
     s.origin = target.point;
+    s.load_units = {s.origin, s.rp, s.rp / s.tr, 1.0 / s.tr, s.Fr, s.Fr * s.rp};
 
     const double vu = s.rp / s.tr;
     Vec y = Vec::Zero();
