@@ -228,6 +228,29 @@ TEST(FlowField, GradientIsTheDerivativeAndTraceFree) {
     }
 }
 
+// The analytic fields' closed-form vorticity gradient (used by the contact's expanded flow load)
+// against central differences of the sampled vorticity (the grid field has no closed form: the
+// expanded load estimates it from samples there).
+TEST(FlowField, VorticityGradientIsTheDerivative) {
+    for (const Case& c : analytic_cases()) {
+        const auto f = make_flow_field(c.flow, kDf);
+        const double h = 1e-5 * kA;
+        double worst = 0.0;
+        for (const Vector2d& x : annulus_points(1.0, c.rho_max, 300)) {
+            const std::optional<Vector2d> g = f->vorticity_gradient(x);
+            ASSERT_TRUE(g.has_value()) << c.label;
+            Vector2d fd;
+            for (int j = 0; j < 2; ++j) {
+                const Vector2d e = Vector2d::Unit(j) * h;
+                fd[j] = (f->sample(x + e).vorticity - f->sample(x - e).vorticity) / (2 * h);
+            }
+            worst = std::max(worst, (fd - *g).norm() / (kU / (kA * kA)));
+        }
+        EXPECT_LT(worst, 1e-7) << c.label;
+        std::printf("[vorticity gradient] %-16s worst |closed form - central differences| %.1e U0/a_f^2\n", c.label.c_str(), worst);
+    }
+}
+
 // u = (d psi/dy, -d psi/dx) by central differences of the stream function.
 TEST(FlowField, VelocityIsTheCurlOfTheStreamFunction) {
     for (const Case& c : analytic_cases()) {

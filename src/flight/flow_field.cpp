@@ -136,6 +136,15 @@ public:
         return out;
     }
 
+    // vorticity = -(U0/a_f) eta (4 H + s K) = -(U0/a_f) eta (8 c_3 + 2 c_l / s), differentiated
+    std::optional<Eigen::Vector2d> vorticity_gradient(const Eigen::Vector2d& p) const override {
+        const double xi = p.x() * inv_a_, eta = p.y() * inv_a_;
+        const double s = std::max(xi * xi + eta * eta, kMinS), q = 1.0 / s;
+        const double A = velocity() * inv_a_ * inv_a_;
+        return Eigen::Vector2d(A * 4.0 * c_.log * xi * eta * q * q,
+                               -A * (8.0 * c_.cube + 2.0 * c_.log * q - 4.0 * c_.log * eta * eta * q * q));
+    }
+
     double stream_function(const Eigen::Vector2d& p) const override {
         return velocity() * p.y() * G(p.squaredNorm() * inv_a_ * inv_a_);
     }

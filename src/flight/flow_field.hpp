@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 
 #include <memory>
+#include <optional>
 #include <string>
 
 namespace fiberstick::flight {
@@ -48,6 +49,9 @@ public:
     // Only ur, uphi and the angle's cosine and sine of sample_polar (the flight's right-hand side
     // needs no gradient); the default is sample_polar itself.
     virtual PolarFlowSample velocity_polar(double gap, double phi) const { return sample_polar(gap, phi); }
+    // The vorticity's gradient (1/(m s)) where the field has it in closed form; nullopt: estimate
+    // it from sample()s.
+    virtual std::optional<Eigen::Vector2d> vorticity_gradient(const Eigen::Vector2d&) const { return std::nullopt; }
     virtual double stream_function(const Eigen::Vector2d& x) const = 0;  // m^2/s; psi = U0 y far upstream
     // Inside the flow domain (cell: r <= b; open fields: within the box the field is valid in).
     // The fiber itself (r < a_f) counts as inside: contact is the trajectory's business.

@@ -30,11 +30,16 @@ ExpandedFlowLoad::ExpandedFlowLoad(const FlowLoad& exact, double radius) : exact
 void ExpandedFlowLoad::expand_about(const Eigen::Vector2d& p) const {
     const FlowField& f = exact_->flow();
     s0_ = f.sample(p);
-    // the vorticity's gradient by forward differences over the radius: its error, |grad grad
-    // omega_f| radius / 2, times the distance keeps the vorticity second order as well
-    const double h = std::sqrt(radius2_);
-    grad_vorticity_ = Eigen::Vector2d(f.sample(p + Eigen::Vector2d(h, 0.0)).vorticity - s0_.vorticity,
-                                      f.sample(p + Eigen::Vector2d(0.0, h)).vorticity - s0_.vorticity) / h;
+    // the vorticity's gradient in closed form where the field has it, else by forward differences
+    // over the radius: their error, |grad grad omega_f| radius / 2, times the distance keeps the
+    // vorticity second order as well
+    if (const auto g = f.vorticity_gradient(p)) {
+        grad_vorticity_ = *g;
+    } else {
+        const double h = std::sqrt(radius2_);
+        grad_vorticity_ = Eigen::Vector2d(f.sample(p + Eigen::Vector2d(h, 0.0)).vorticity - s0_.vorticity,
+                                          f.sample(p + Eigen::Vector2d(0.0, h)).vorticity - s0_.vorticity) / h;
+    }
     x0_ = p, have_ = true;
     ++samples_;
 }
