@@ -10,9 +10,11 @@
 
 namespace fiberstick::numerics {
 
-// A (row-major, first n rows and columns used) and b are overwritten; x is returned in b.
-template <int N>
-void solve_small(double (&A)[N][N], double (&b)[N], int n) {
+// The elimination of the leading n x n block; Nb > 0: n = Nb known at compile time (loops the
+// compiler unrolls).
+template <int Nb, int N>
+void solve_block(double (&A)[N][N], double (&b)[N], int n = Nb) {
+    if constexpr (Nb > 0) n = Nb;
     for (int k = 0; k < n; ++k) {
         int p = k;
         double big = std::abs(A[k][k]);
@@ -33,6 +35,23 @@ void solve_small(double (&A)[N][N], double (&b)[N], int n) {
         for (int j = i + 1; j < n; ++j) s -= A[i][j] * b[j];
         b[i] = s / A[i][i];
     }
+}
+
+// A (row-major, first n rows and columns used) and b are overwritten; x is returned in b.
+// (Dispatched to the block's size: the same operations in the same order for every n.)
+template <int N>
+void solve_small(double (&A)[N][N], double (&b)[N], int n) {
+    switch (n) {
+        case 0: return;
+        case 1: return solve_block<1>(A, b);
+        case 2: if constexpr (N >= 2) return solve_block<2>(A, b); break;
+        case 3: if constexpr (N >= 3) return solve_block<3>(A, b); break;
+        case 4: if constexpr (N >= 4) return solve_block<4>(A, b); break;
+        case 5: if constexpr (N >= 5) return solve_block<5>(A, b); break;
+        case 6: if constexpr (N >= 6) return solve_block<6>(A, b); break;
+        default: break;
+    }
+    solve_block<0>(A, b, n);
 }
 
 }  // namespace fiberstick::numerics
