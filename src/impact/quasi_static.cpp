@@ -57,7 +57,8 @@ struct Setup {
 struct State {
     Vector3d n, ndot, vs, Om_r, Fs, Mr, acc, alpha;
     Vector3d slide_dir, roll_dir;  // the slipping resistances' directions (continued through a stop)
-    double Om_t, FN, Flim, Mrc, Mtc, Mt;
+    double Om_t, FN, Flim, Mrc, Mt;
+    double w;  // contact_w at FN (the twisting limit from it: twist_limit)
     Load ext;
 };
 
@@ -80,6 +81,10 @@ ContactRadius contact_radius(const Setup& s, double w) {
     const double c = std::cbrt(w);  // a = a0 w^(2/3)
     return {s.a0 * c * c, s.a0 * (2.0 / 3.0) / c};
 }
+
+// The twisting limit M_tc = c_t a mu |F_N + 2 F_C| at an evaluated state (a cube root: taken where
+// asked, not at every evaluation).
+double twist_limit(const Setup& s, const State& e) { return s.twist_factor * contact_radius(s, e.w).a * e.Flim; }
 
 struct Model {
     const Setup* S;
@@ -207,10 +212,8 @@ struct Model {
         }
         e.FN = FN;
         if (nonlinear) fn_guess = FN;
-        const double w = contact_w(s, FN);
-        const double a = contact_radius(s, w).a;
+        const double w = e.w = contact_w(s, FN);
         e.Flim = s.mu * std::abs(FN + 2.0 * s.FC);
-        e.Mtc = s.twist_factor * a * e.Flim;
         e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
         e.Fs.setZero(), e.Mr.setZero(), e.Mt = 0.0;
         if (stuck_s) e.Fs = z[1] * t1 + z[2] * t2;
@@ -218,7 +221,7 @@ struct Model {
         if (stuck_r) e.Mr = z[3] * t1 + z[4] * t2;
         else if (m.roll == Res::slipping) e.Mr = -e.Mrc * rdir;
         if (stuck_t) e.Mt = z[5];
-        else if (m.twist == Res::slipping) e.Mt = -tsign * e.Mtc;
+        else if (m.twist == Res::slipping) e.Mt = -tsign * twist_limit(s, e);
     }
 
     // The last right-hand side's evaluation: after an accepted dopri5 step that is the state at
@@ -304,7 +307,7 @@ void choose_modes(Model& model, Vec& y, const ContactSetup& c, double& projectio
         };
         check(m.slide, e.Fs.norm(), e.Flim, 0);
         check(m.roll, e.Mr.norm(), e.Mrc, 1);
-        check(m.twist, std::abs(e.Mt), e.Mtc, 2);
+        check(m.twist, std::abs(e.Mt), twist_limit(*model.S, e), 2);
         if (which < 0) break;
         if (which == 0) m.slide = Res::slipping, m.slide_dir = -e.Fs.normalized();
         if (which == 1) m.roll = Res::slipping, m.roll_dir = -e.Mr.normalized();
@@ -486,7 +489,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             if (slow(e0) > 0 && slow(e1) <= 0) consider(Ev::stop, located(slow));
         }
         if (m.twist == Res::stuck) {
-            auto g = [](const State& ee) { return ee.Mtc - std::abs(ee.Mt); };
+            auto g = [&s](const State& ee) { return twist_limit(s, ee) - std::abs(ee.Mt); };
             if (g(e0) >= 0 && g(e1) < 0) consider(Ev::limit, located(g));
         } else if (m.twist == Res::slipping) {
             const double sg = m.twist_sign;
