@@ -147,6 +147,34 @@ struct Model {
         // close together), else the external load's
         const bool warm = nonlinear && std::isfinite(fn_guess);
         double FN = warm ? fn_guess : -e.ext.force.dot(n);
+        // What does not depend on F_N, set up once: the stuck reactions' columns, a slipping
+        // slide's share of the normal force's column and of the load, and the constraint rows.
+        Vector3d f0_base = e.ext.force, t0_base = e.ext.torque, fc0_base = n, tc0_base = Vector3d::Zero();
+        if (stuck_s) {
+            for (int i = 0; i < 2; ++i) fc[1 + i] = tb[i], tc[1 + i] = -n.cross(tb[i]);
+        } else if (m.slide == Res::slipping) {
+            // Coulomb at the limit, Marshall (2009) eq. 43: F_s = -mu (F_N + 2 F_C) w
+            fc0_base -= s.mu * wdir, tc0_base += s.mu * n.cross(wdir);
+            f0_base -= 2.0 * s.mu * s.FC * wdir, t0_base += 2.0 * s.mu * s.FC * n.cross(wdir);
+        }
+        if (stuck_r)
+            for (int i = 0; i < 2; ++i) tc[3 + i] = tb[i];
+        if (stuck_t) tc[5] = n;
+        // rows: constraint(a, alpha) = target, for the active reactions only (the others are
+        // zero: their columns and rows decouple), solved as one small dense block
+        int act[6], k = 0;
+        Vector3d ca[6], cal[6];
+        double target[6];
+        auto row = [&](int j, const Vector3d& a_row, const Vector3d& alpha_row, double t) {
+            act[k] = j, ca[k] = a_row, cal[k] = alpha_row, target[k] = t, ++k;
+        };
+        row(0, n, Vector3d::Zero(), -v.dot(e.ndot));
+        for (int i = 0; stuck_s && i < 2; ++i) row(1 + i, tb[i], -n.cross(tb[i]), tb[i].dot(Om.cross(e.ndot)));
+        for (int i = 0; stuck_r && i < 2; ++i) row(3 + i, Vector3d::Zero(), tb[i], e.Om_t * tb[i].dot(e.ndot));
+        if (stuck_t) row(5, Vector3d::Zero(), n, -Om.dot(e.ndot));
+        double A_stuck[6][6];  // the columns of the stuck reactions (all but F_N's, the first)
+        for (int r = 0; r < k; ++r)
+            for (int c = 1; c < k; ++c) A_stuck[r][c] = ca[r].dot(fc[act[c]]) + cal[r].dot(tc[act[c]]) / s.I;
         Vec6 z = Vec6::Zero();
         for (int iter = 0; iter < 6; ++iter) {
             // Newton on the F_N-dependence of the slipping limits: linearised about the guess
@@ -155,46 +183,24 @@ struct Model {
             // Dominik & Tielens rolling limit 4 F_C (a/a0)^(3/2) theta_c R
             e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
             const double dMrc = s.adhesive ? 4.0 * s.FC * dw * s.theta_c * s.R : 0.0;
-            Vector3d f0 = e.ext.force, t0 = e.ext.torque;
-            fc[0] = n, tc[0].setZero();
-            if (stuck_s) {
-                for (int i = 0; i < 2; ++i) fc[1 + i] = tb[i], tc[1 + i] = -n.cross(tb[i]);
-            } else if (m.slide == Res::slipping) {
-                // Coulomb at the limit, Marshall (2009) eq. 43: F_s = -mu (F_N + 2 F_C) w
-                fc[0] -= s.mu * wdir, tc[0] += s.mu * n.cross(wdir);
-                f0 -= 2.0 * s.mu * s.FC * wdir, t0 += 2.0 * s.mu * s.FC * n.cross(wdir);
-            }
-            if (stuck_r) {
-                for (int i = 0; i < 2; ++i) tc[3 + i] = tb[i];
-            } else if (m.roll == Res::slipping) {
+            Vector3d f0 = f0_base, t0 = t0_base;
+            fc[0] = fc0_base, tc[0] = tc0_base;
+            if (m.roll == Res::slipping) {
                 t0 -= (e.Mrc - dMrc * FN) * rdir;
                 tc[0] -= dMrc * rdir;
             }
-            if (stuck_t) {
-                tc[5] = n;
-            } else if (m.twist == Res::slipping) {
+            if (m.twist == Res::slipping) {
                 // M_tc = c_t mu a(F_N) (F_N + 2 F_C), linearised about the guess
-                const double k = tsign * s.twist_factor * s.mu;
+                const double kt = tsign * s.twist_factor * s.mu;
                 const ContactRadius cr = contact_radius(s, w);  // (a cube root: only the twisting limit needs a)
                 const double a = cr.a, da = cr.slope * dw;
                 const double lim = a * (FN + 2.0 * s.FC), dlim = a + da * (FN + 2.0 * s.FC);
-                tc[0] -= k * dlim * n, t0 -= k * (lim - dlim * FN) * n;
+                tc[0] -= kt * dlim * n, t0 -= kt * (lim - dlim * FN) * n;
             }
-            // rows: constraint(a, alpha) = target, for the active reactions only (the others are
-            // zero: their columns and rows decouple), solved as one small dense block
-            int act[6], k = 0;
-            Vector3d ca[6], cal[6];
-            double target[6];
-            auto row = [&](int j, const Vector3d& a_row, const Vector3d& alpha_row, double t) {
-                act[k] = j, ca[k] = a_row, cal[k] = alpha_row, target[k] = t, ++k;
-            };
-            row(0, n, Vector3d::Zero(), -v.dot(e.ndot));
-            for (int i = 0; stuck_s && i < 2; ++i) row(1 + i, tb[i], -n.cross(tb[i]), tb[i].dot(Om.cross(e.ndot)));
-            for (int i = 0; stuck_r && i < 2; ++i) row(3 + i, Vector3d::Zero(), tb[i], e.Om_t * tb[i].dot(e.ndot));
-            if (stuck_t) row(5, Vector3d::Zero(), n, -Om.dot(e.ndot));
             double A[6][6], b[6];
             for (int r = 0; r < k; ++r) {
-                for (int c = 0; c < k; ++c) A[r][c] = ca[r].dot(fc[act[c]]) + cal[r].dot(tc[act[c]]) / s.I;
+                A[r][0] = ca[r].dot(fc[0]) + cal[r].dot(tc[0]) / s.I;
+                for (int c = 1; c < k; ++c) A[r][c] = A_stuck[r][c];
                 b[r] = target[r] - ca[r].dot(f0) - cal[r].dot(t0) / s.I;
             }
             numerics::solve_small(A, b, k);
