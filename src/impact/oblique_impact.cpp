@@ -177,7 +177,6 @@ struct FullModel {
         const Params& p = *P;
         e.q = y[Q];
         const LawPoint lp = Law::at(e.q);
-        const LawSlopes ls = Law::slopes(e.q);
         e.g = lp.g, e.F = lp.F;
         const Vector3d v = y.template segment<3>(V), Om = y.template segment<3>(W);
         const Vector3d Xd = y.template segment<3>(X);
@@ -203,12 +202,10 @@ struct FullModel {
         // slider's reset rule degenerate near touch (the reset spring then reverses the force).
         const double alpha_t = p.pull_off > 0.0 ? p.alpha : 0.0;
         e.eta = alpha_t * lp.c;
-        const double deta = alpha_t * ls.dc * p_n;  // d eta / ds
         e.k_T = p.kappa * q2;
         // Marshall (2009) eq. 43: |F_s| <= mu |F_ne + 2 F_C|
         const double fl = lp.F + 2.0 * p.pull_off;
         e.Flim = p.mu * std::abs(fl);
-        const double dFlim = p.mu * (fl >= 0 ? 1.0 : -1.0) * ls.dF * p_n;
         // slip velocity at the contact point, contact.md section 4
         e.vs = v - v.dot(n) * n - p.rp * Om.cross(n);
         e.Om_t = Om.dot(n);
@@ -272,6 +269,9 @@ struct FullModel {
 
         // loading rates of slipping springs (d|trial|/ds - d limit/ds; < 0: the spring re-sticks)
         if (m.slide == Spring::slip || m.twist == Spring::slip || m.roll == Spring::slip) {
+            const LawSlopes ls = Law::slopes(e.q);
+            const double deta = alpha_t * ls.dc * p_n;  // d eta / ds
+            const double dFlim = p.mu * (fl >= 0 ? 1.0 : -1.0) * ls.dF * p_n;
             const Vector3d vs_dot = e.acc - (e.acc.dot(n) + v.dot(e.ndot)) * n - v.dot(n) * e.ndot -
                                     p.rp * (e.alpha_dot.cross(n) + Om.cross(e.ndot));
             if (m.slide == Spring::slip) {
