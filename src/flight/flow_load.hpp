@@ -43,8 +43,8 @@ private:
 };
 
 // The same load with the fluid velocity and vorticity from first-order Taylor expansions about a
-// sample point x0 (u(x0) + grad u(x0) (x - x0); the vorticity's gradient by forward differences
-// over the radius); the field is sampled again where the particle is farther than `radius` from
+// sample point x0 (u(x0) + grad u(x0) (x - x0); the vorticity's gradient in closed form for the
+// analytic fields, by forward differences over the radius for the grid); the field is sampled again where the particle is farther than `radius` from
 // x0. During a contact the centre moves by nanometres while the right-hand side is evaluated
 // ~10^3 times, so this spares nearly every sample. Error: second order in the radius,
 // ~ (radius/a_f)^2 U0 in u and (radius/a_f)^2 U0/a_f in omega_f for the analytic fields (1e-8 of
@@ -58,7 +58,7 @@ public:
                     const Eigen::Vector3d& omega) const override;
     // A new expansion about x (as at() makes where it leaves the radius), in affine form.
     std::optional<impact::AffineLoad> affine_about(const Eigen::Vector3d& x) const override;
-    long samples() const { return samples_; }  // expansions made so far (3 field samples each)
+    long samples() const { return samples_; }  // expansions made so far (1 field sample each, 3 where the vorticity gradient is estimated)
 
 private:
     void expand_about(const Eigen::Vector2d& p) const;

@@ -1,7 +1,7 @@
 #pragma once
 // Sine and cosine of one angle together, inline, for the flight's polar flow samples (every
 // right-hand side needs both of its polar angle; libm's sincos cost ~120 instructions a call there,
-// 4 % of the default run). Within 1 ulp of std::sin / std::cos for |x| <= 4 and 2 ulp for
+// 4 % of the clean-fiber default run). Within 1 ulp of std::sin / std::cos for |x| <= 4 and 2 ulp for
 // |x| <= 1e5 (test_sin_cos); libm's beyond.
 //
 // Cody & Waite (1980) reduction x = k pi/2 + r, |r| <= pi/4, with pi/2 split in three parts (the
