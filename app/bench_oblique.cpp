@@ -1,8 +1,9 @@
 // `fiberstick bench oblique`: work-precision of the 3-D contact engine on the real code path.
 // Rebounds over angles, speeds and spins (polystyrene on glass, sliding, rolling and twisting on):
-// median time per impact and the largest error of the exit velocity and spin against a reference
-// at rtol 1e-12, beside the normal impact at the same normal speeds; then the cost of resolving
-// stuck particles to rest, and of a particle that rolls for post_stick_time under a load.
+// median time per impact and the largest error of the exit velocity and spin (rebounds) and of the rest
+// position (sticks) against a reference at rtol 1e-12, beside the normal impact at the same normal
+// speeds; then the cost of resolving stuck particles to rest, and of a particle that rolls for
+// post_stick_time under a load.
 #include "bench.hpp"
 
 #include "core/scene.hpp"
@@ -102,11 +103,12 @@ int bench_oblique(const BenchOptions& opt) {
                                         [](const ObliqueResult& r) { return r.outcome == ObliqueOutcome::rebound; });
     std::string text = fmt::format(
         "fiberstick bench oblique: {} impacts (v 0.5-3 m/s, angle 15-85 deg, spin 0 and 1e5 rad/s), polystyrene on glass,\n"
-        "sliding mu 0.3, rolling theta_c 0.01, twisting on; {} rebound, {} stick (at rest: their exit errors are 0, their\n"
-        "evaluations count); errors against rtol 1e-12 (|dv|/|v_in|, r_p |dw|/|v_in|); steps and rhs_evals per impact\n"
-        "{:<38} {:>8} {:>14} {:>14} {:>14} {:>12} {:>12}\n",
-        cases.size(), rebounds, cases.size() - rebounds, "method", "rtol", "median_us", "max_err_v", "max_err_spin", "steps",
-        "rhs_evals");
+        "sliding mu 0.3, rolling theta_c 0.01, twisting on; {} rebound, {} stick (at rest: their exit velocity and spin\n"
+        "errors are 0, their evaluations count); errors against rtol 1e-12: the rebounds' |dv|/|v_in| and r_p |dw|/|v_in|,\n"
+        "the sticks' rest positions |dx|/r_p; steps and rhs_evals per impact\n"
+        "{:<38} {:>8} {:>14} {:>14} {:>14} {:>14} {:>12} {:>12}\n",
+        cases.size(), rebounds, cases.size() - rebounds, "method", "rtol", "median_us", "max_err_v", "max_err_spin",
+        "max_err_rest", "steps", "rhs_evals");
     using EventState = ContactSolverSpec::EventState;
     struct Config {
         ContactMethod method;
@@ -124,7 +126,7 @@ int bench_oblique(const BenchOptions& opt) {
         const std::string name = dop853 ? fmt::format("oblique {} (events {})", impact::full_model_integrator(sol), events)
                                         : fmt::format("oblique {}", impact::full_model_integrator(sol));
         std::vector<double> t;
-        double ev = 0.0, ew = 0.0;
+        double ev = 0.0, ew = 0.0, ex = 0.0;
         double steps = 0.0, evals = 0.0;
         for (std::size_t i = 0; i < cases.size(); ++i) {
             const ParticleState p = touch(cases[i]);
@@ -134,6 +136,8 @@ int bench_oblique(const BenchOptions& opt) {
                 throw std::runtime_error(fmt::format("bench oblique: outcome differs from the reference at case {}", i));
             ev = std::max(ev, (r.exit.velocity - reference[i].exit.velocity).norm() / cases[i].velocity);
             ew = std::max(ew, setup.particle_radius * (r.exit.spin - reference[i].exit.spin).norm() / cases[i].velocity);
+            if (reference[i].outcome != ObliqueOutcome::rebound)  // where it came to rest
+                ex = std::max(ex, (r.exit.position - reference[i].exit.position).norm() / setup.particle_radius);
             steps += double(r.stats.full_steps) / cases.size();
             evals += double(r.stats.rhs_evals) / cases.size();
         }
@@ -142,9 +146,10 @@ int bench_oblique(const BenchOptions& opt) {
         const std::string method = fmt::format("oblique_{}{}", impact::full_model_integrator(sol),
                                                dop853 && cfg.events == EventState::dense_output ? "_dense_output" : "");
         rows.push_back({{"method", method}, {"rtol", rtol}, {"median_us", med}, {"max_error_velocity", ev},
-                        {"max_error_spin", ew}, {"mean_steps", steps}, {"mean_rhs_evals", evals},
+                        {"max_error_spin", ew}, {"max_error_rest_position", ex}, {"mean_steps", steps}, {"mean_rhs_evals", evals},
                         {"event_state", dop853 ? nlohmann::json(events) : nlohmann::json(nullptr)}});
-        text += fmt::format("{:<38} {:>8.0e} {:>14.2f} {:>14.2e} {:>14.2e} {:>12.1f} {:>12.1f}\n", name, rtol, med, ev, ew, steps, evals);
+        text += fmt::format("{:<38} {:>8.0e} {:>14.2f} {:>14.2e} {:>14.2e} {:>14.2e} {:>12.1f} {:>12.1f}\n", name, rtol, med, ev, ew, ex,
+                            steps, evals);
     }
     {
         // beside it: the normal impact at the same normal speeds
@@ -156,7 +161,8 @@ int bench_oblique(const BenchOptions& opt) {
         }
         const double med = median(t);
         rows.push_back({{"method", "normal_dopri5"}, {"rtol", sol.rtol}, {"median_us", med}});
-        text += fmt::format("{:<22} {:>8.0e} {:>14.2f} {:>14} {:>14} {:>12}\n", "normal (same v_n)", sol.rtol, med, "-", "-", "-");
+        text += fmt::format("{:<38} {:>8.0e} {:>14.2f} {:>14} {:>14} {:>14} {:>12} {:>12}\n", "normal (same v_n)", sol.rtol, med, "-",
+                            "-", "-", "-", "-");
     }
 
     // stuck particles: from the touch to rest (or to post_stick_time)
@@ -197,13 +203,14 @@ int bench_oblique(const BenchOptions& opt) {
     text += "targets: <= 100 us per oblique impact at rtol 1e-8; <= 1 ms to resolve a stuck particle even when it rolls for 1 ms\n";
     if (!opt.csv.empty()) {
         std::ofstream f(opt.csv);
-        f << "method,rtol_or_case,median_or_cpu_us,max_error_velocity,max_error_spin\n";
+        f << "method,rtol_or_case,median_or_cpu_us,max_error_velocity,max_error_spin,max_error_rest_position\n";
         for (const auto& r : rows)
-            f << fmt::format("{},{},{},{},{}\n", r["method"].get<std::string>(),
+            f << fmt::format("{},{},{},{},{},{}\n", r["method"].get<std::string>(),
                              r.contains("rtol") ? fmt::format("{}", r["rtol"].get<double>()) : r["case"].get<std::string>(),
                              r.contains("median_us") ? r["median_us"].get<double>() : r["cpu_us"].get<double>(),
                              r.contains("max_error_velocity") ? fmt::format("{}", r["max_error_velocity"].get<double>()) : "",
-                             r.contains("max_error_spin") ? fmt::format("{}", r["max_error_spin"].get<double>()) : "");
+                             r.contains("max_error_spin") ? fmt::format("{}", r["max_error_spin"].get<double>()) : "",
+                             r.contains("max_error_rest_position") ? fmt::format("{}", r["max_error_rest_position"].get<double>()) : "");
     }
     if (opt.json) std::cout << rows.dump(2) << '\n';
     else std::cout << text;

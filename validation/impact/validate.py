@@ -1088,14 +1088,17 @@ def step_report(a):
     A(f"**Oblique 3-D impacts** — `fiberstick bench oblique --csv {W['oblique_csv']}` ({W['oblique_seconds']:.0f} s): "
       "36 impacts of the PS-on-glass pair (v 0.5–3 m/s, angle 15–85°, spin 0 and 1e5 rad/s), sliding μ 0.3, "
       "rolling θ_c 0.01, twisting on: 22 rebound and 14 stick (at rest, their exit errors are 0; their evaluations count); "
-      "errors of the exit velocity and spin against rtol 1e-12; then stuck particles resolved to rest.")
+      "errors of the rebounds' exit velocity and spin and of the sticks' rest positions against rtol 1e-12 (the sticks' "
+      "post-stick phase runs at `post_stick_rtol` 1e-6 in every row); then stuck particles resolved to rest.")
     A("")
-    A("| case | rtol / case | median (or CPU) µs | max error of exit velocity (/\\|v_in\\|) | max error of spin (r_p\\|Δω\\|/\\|v_in\\|) |")
-    A("|---|---|---|---|---|")
+    A("| case | rtol / case | median (or CPU) µs | max error of exit velocity (/\\|v_in\\|) | max error of spin (r_p\\|Δω\\|/\\|v_in\\|) | max error of rest position (/r_p) |")
+    A("|---|---|---|---|---|---|")
     for r in W["oblique"]:
+        rest = r.get("max_error_rest_position", "")
         A(f"| {r['method']} | {r['rtol_or_case']} | {float(r['median_or_cpu_us']):.4g} | "
           f"{g(float(r['max_error_velocity']), 3) if r['max_error_velocity'] else '—'} | "
-          f"{g(float(r['max_error_spin']), 3) if r['max_error_spin'] else '—'} |")
+          f"{g(float(r['max_error_spin']), 3) if r['max_error_spin'] else '—'} | "
+          f"{g(float(rest), 3) if rest else '—'} |")
     A("")
     A(img(W["oblique_png"], "work-precision of oblique impacts"))
     A("")
