@@ -571,7 +571,7 @@ bool TrajectoryIntegrator::Impl::fly_approach(double& t, std::array<double, 6>& 
         if (g_out > 0.0 || (g_out == 0.0 && g_in < 0.0)) {
             if (g_in >= 0.0) return end_at(FlightEnd::outlet, rk.s_prev(), rk.y_prev());  // from the edge (the inlet) out
             const auto at = s.cell ? rk.locate(0, s.s_exit)
-                                   : rk.locate_fn([&](const ApproachState& yy, const ApproachState&) { return outside(yy); });
+                                   : rk.locate_fn([&](const ApproachState& yy) { return outside(yy); });
             return end_at(FlightEnd::outlet, at.s, at.y);
         }
         if (yb[0] <= hand_over) {  // at the reach: CVODE from here

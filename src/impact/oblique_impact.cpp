@@ -538,7 +538,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             }
         };
         auto fn = [&](auto pick) {
-            return [&, pick](const Vec& yy, const Vec&) {
+            return [&, pick](const Vec& yy) {
                 Eval ee;
                 mdl.evaluate(yy, ee, nullptr);
                 return pick(ee);
@@ -610,7 +610,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                     return height_above(b, P.x0 + P.L * yy.template segment<3>(X)) / (P.rp * P.L) - 1.0;
                 };
                 const double g0 = gap(ya), g1 = gap(yb);
-                if (g0 > 0.0 && g1 <= 0.0) consider(Ev::block, ode.locate_fn([&](const Vec& yy, const Vec&) { return gap(yy); }));
+                if (g0 > 0.0 && g1 <= 0.0) consider(Ev::block, ode.locate_fn([&](const Vec& yy) { return gap(yy); }));
                 else if (g0 <= 0.0 && g1 < g0) consider(Ev::block, typename Ode::Located{ode.s_prev(), ya, ya});
             }
         }
@@ -656,7 +656,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             if (turn && certain_at_start) {
                 first = *turn;
             } else if (turned && out.stick_certain && !certain_at_start) {
-                first = locate_dense([&](const Vec& yy, const Vec&) { return yy[ED] - d_stick; }, ya[ED] - d_stick,
+                first = locate_dense([&](const Vec& yy) { return yy[ED] - d_stick; }, ya[ED] - d_stick,
                                      yb[ED] - d_stick);
                 mend_located(*first);
                 if (turn && turn->s > first->s) first = *turn;
@@ -674,12 +674,12 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                         const auto osc = oscillation_energy(yy, ee);
                         return osc ? *osc - sol.quasi_static_tolerance : 1.0;
                     };
-                    auto g_osc = [&](const Vec& yy, const Vec&) {
+                    auto g_osc = [&](const Vec& yy) {
                         Eval ee;
                         mdl.evaluate(yy, ee, nullptr);
                         return osc_margin(yy, ee);
                     };
-                    auto g_time = [&](const Vec& yy, const Vec&) { return -over_time(yy); };
+                    auto g_time = [&](const Vec& yy) { return -over_time(yy); };
                     const double from = first ? first->s : ode.s_prev();
                     auto earliest = [&](auto g, double g_start, double g_end) {
                         if (!(g_start > 0.0 && g_end <= 0.0)) return;

@@ -133,17 +133,12 @@ public:
             // norm of the scaled errors. (Dopri5 uses the max norm. Here the RMS norm gives smaller
             // errors for fewer steps: bench oblique, max norm at rtol 1e-9: 2.4e-11 in 71.6 steps,
             // RMS at 1e-10: 1.1e-11 in 65.2; the max norm's rejections follow its worst component.)
-            double e5 = 0.0, e3 = 0.0;
-            for (int i = 0; i < N; ++i) {
-                const double sc = this->error_scale(i, y1);
-                const double d5 = dop853::er1 * f_[i] + dop853::er6 * k_[6][i] + dop853::er7 * k_[7][i] +
-                                  dop853::er8 * k_[8][i] + dop853::er9 * k_[9][i] + dop853::er10 * k_[10][i] +
-                                  dop853::er11 * k_[11][i] + dop853::er12 * k_[12][i];
-                const double d3 = bk_[i] - dop853::bhh1 * f_[i] - dop853::bhh2 * k_[9][i] - dop853::bhh3 * k_[12][i];
-                e5 += (d5 / sc) * (d5 / sc);
-                e3 += (d3 / sc) * (d3 / sc);
-            }
-            e5 = std::sqrt(e5 / N), e3 = std::sqrt(e3 / N);
+            const Vec inv_sc = this->inverse_error_scales(y1);
+            const Vec d5 = (dop853::er1 * f_ + dop853::er6 * k_[6] + dop853::er7 * k_[7] + dop853::er8 * k_[8] +
+                            dop853::er9 * k_[9] + dop853::er10 * k_[10] + dop853::er11 * k_[11] + dop853::er12 * k_[12])
+                               .cwiseProduct(inv_sc);
+            const Vec d3 = (bk_ - dop853::bhh1 * f_ - dop853::bhh2 * k_[9] - dop853::bhh3 * k_[12]).cwiseProduct(inv_sc);
+            const double e5 = std::sqrt(d5.squaredNorm() / N), e3 = std::sqrt(d3.squaredNorm() / N);
             const double deno = e5 * e5 + 0.01 * e3 * e3;
             double e = deno > 0.0 ? std::abs(h_) * e5 * e5 / std::sqrt(deno) : 0.0;
             if (!std::isfinite(e) || !y1.allFinite()) {
@@ -197,14 +192,14 @@ public:
         }
         return out;
     }
-    // A sign change of g(y, f) within the last accepted step (the caller saw it between y_prev()
-    // and y()), located on the dense output (to a step-length bracket of 1e-14 or |g| <= g_tol, at
-    // least event_root_tolerance);
-    // the state there comes from a full step of that length (g holds there to the dense
-    // output's accuracy, 7th order), or from the dense output (EventState::dense_output).
+    // A sign change of g(y, f) (or g(y), see event_value; then the dense output skips the
+    // derivative) within the last accepted step (the caller saw it between y_prev() and y()),
+    // located on the dense output (to a step-length bracket of 1e-14 or |g| <= g_tol, at least
+    // event_root_tolerance); the state there comes from a full step of that length (g holds there
+    // to the dense output's accuracy, 7th order), or from the dense output (EventState::dense_output).
     template <class G>
     Located locate_fn(G&& g, double g_tol = 0.0) {
-        return locate_fn(g, g(y_prev_, f_prev_), g(y_, f_), g_tol);
+        return locate_fn(g, event_value(g, y_prev_, f_prev_), event_value(g, y_, f_), g_tol);
     }
     // The same with g's values at the step's ends given (the caller's evaluations there).
     template <class G>
@@ -226,7 +221,7 @@ public:
     // beyond the dense output's three (once per step) and g's.
     template <class G>
     Located locate_fn_dense(G&& g, double g_tol = 0.0) {
-        return locate_fn_dense(g, g(y_prev_, f_prev_), g(y_, f_), g_tol);
+        return locate_fn_dense(g, event_value(g, y_prev_, f_prev_), event_value(g, y_, f_), g_tol);
     }
     template <class G>
     Located locate_fn_dense(G&& g, double glo, double ghi, double g_tol = 0.0) {
@@ -242,10 +237,7 @@ public:
     // The state at s within the last accepted step, from its dense output (7th order).
     void dense_state(double s, Vec& y) {
         prepare_dense();
-        const double th = h_prev_ != 0.0 ? (s - s_prev_) / h_prev_ : 1.0;
-        const double th1 = 1.0 - th;
-        y = r_[7];
-        for (int k = 6; k >= 0; --k) y = r_[k] + ((k % 2) == 1 ? th1 : th) * y;
+        dense_y(h_prev_ != 0.0 ? (s - s_prev_) / h_prev_ : 1.0, y);
     }
 
 private:
@@ -328,6 +320,12 @@ private:
         y = p;
         dy = dp / h_prev_;
     }
+    // y alone (the same nesting).
+    void dense_y(double th, Vec& y) const {
+        const double th1 = 1.0 - th;
+        y = r_[7];
+        for (int k = 6; k >= 0; --k) y = r_[k] + ((k % 2) == 1 ? th1 : th) * y;
+    }
     // One component of the dense output (the same nesting).
     double dense_component(double th, int i) const {
         const double th1 = 1.0 - th;
@@ -341,8 +339,13 @@ private:
         prepare_dense();
         Vec y, f;
         auto gt = [&](double th) {
-            dense(th, y, f);
-            return g(y, f);
+            if constexpr (std::is_invocable_v<G&, const Vec&>) {
+                dense_y(th, y);  // g(y): no derivative needed
+                return g(y);
+            } else {
+                dense(th, y, f);
+                return g(y, f);
+            }
         };
         return illinois(gt, 0.0, 1.0, glo, ghi, std::max(g_tol, event_root_tolerance(set_.rtol, glo, ghi)));
     }

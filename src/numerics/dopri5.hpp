@@ -45,8 +45,7 @@ public:
             Vec y1, f1, err;
             attempt(y_, f_, h_, y1, f1, &err);
             // max norm of the scaled error estimate (stricter than Hairer's RMS norm)
-            double e = 0.0;
-            for (int i = 0; i < N; ++i) e = std::max(e, std::abs(err[i]) / this->error_scale(i, y1));
+            double e = err.cwiseAbs().cwiseProduct(this->inverse_error_scales(y1)).maxCoeff();
             if (std::isnan(err.sum())) e = err.sum();
             if (!std::isfinite(e)) {
                 if (!y1.allFinite() && h_ > 0) {  // overflow in a too-long step: shrink and retry
@@ -114,13 +113,14 @@ public:
         return out;
     }
 
-    // Locates a sign change of a function g(y, f) of the state (and its derivative) within the
-    // last accepted step (the caller saw g change sign between y_prev() and y()). Illinois
-    // regula falsi on the step length, each trial a full RK step from the start of the step, to
-    // |g| <= g_tol (at least event_root_tolerance) or a relative step-length bracket of 1e-14.
+    // Locates a sign change of a function g(y, f) of the state and its derivative (or g(y), see
+    // event_value) within the last accepted step (the caller saw g change sign between y_prev()
+    // and y()). Illinois regula falsi on the step length, each trial a full RK step from the start
+    // of the step, to |g| <= g_tol (at least event_root_tolerance) or a relative step-length
+    // bracket of 1e-14.
     template <class G>
     Located locate_fn(G&& g, double g_tol = 0.0) {
-        return locate_fn(g, g(y_prev_, f_prev_), g(y_, f_), g_tol);
+        return locate_fn(g, event_value(g, y_prev_, f_prev_), event_value(g, y_, f_), g_tol);
     }
     // The same with g's values at the step's ends given (the caller's evaluations there).
     template <class G>
@@ -138,7 +138,7 @@ public:
             attempt(y_prev_, f_prev_, h, out.y, out.f, nullptr);
             ++stats_.event_iterations;
             out.s = s_prev_ + h;
-            const double gv = g(out.y, out.f);
+            const double gv = event_value(g, out.y, out.f);
             const bool still = std::abs(h - h_last) <= 1e-13 * std::abs(h_prev_);
             h_last = h;
             if ((std::abs(gv) <= g_tol && b.past(gv)) || still || b.hi - b.lo <= 1e-14 * std::abs(h_prev_)) break;

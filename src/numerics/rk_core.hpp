@@ -12,6 +12,7 @@
 #include <limits>
 #include <string>
 #include <string_view>
+#include <type_traits>
 
 namespace fiberstick::numerics {
 
@@ -66,6 +67,14 @@ constexpr int rhs_inputs() {
     }
 }
 
+// An event function of the state g(y), or of the state and its derivative g(y, f): the event
+// searches on a dense output skip the derivative for the first kind.
+template <class G, class V>
+double event_value(G& g, const V& y, const V& f) {
+    if constexpr (std::is_invocable_v<G&, const V&>) return g(y);
+    else return g(y, f);
+}
+
 template <int N, class Rhs>
 class RkCore {
 public:
@@ -76,10 +85,13 @@ public:
         Vec f;
     };
 
-    RkCore(Rhs rhs, const Dopri5Settings& settings) : rhs_(rhs), set_(settings) {}
+    RkCore(Rhs rhs, const Dopri5Settings& settings) : rhs_(rhs), set_(settings) { update_atol(); }
 
     // Changes the tolerances from the next step on (e.g. looser once an episode's outcome is decided).
-    void set_tolerances(double rtol, double atol) { set_.rtol = rtol, set_.atol = atol; }
+    void set_tolerances(double rtol, double atol) {
+        set_.rtol = rtol, set_.atol = atol;
+        update_atol();
+    }
     // Sets a quadrature (a component the right-hand side does not read) and its rate at the
     // present state, e.g. where the caller changed the sign of its integrand after the step.
     void set_quadrature(int i, double value, double rate) {
@@ -89,7 +101,10 @@ public:
     // crossed twice within one step.
     void set_max_step(double h) { h_max_ = h > 0.0 ? h : std::numeric_limits<double>::infinity(); }
     // Per-component scales of the absolute tolerance (atol * scale[i]), for states of unequal size.
-    void set_atol_scale(const Vec& scale) { atol_scale_ = scale, scaled_atol_ = true; }
+    void set_atol_scale(const Vec& scale) {
+        atol_scale_ = scale;
+        update_atol();
+    }
     // The right-hand side with its current mode (for event functions and diagnostics).
     Rhs& rhs() { return rhs_; }
     double s() const { return s_; }
@@ -133,9 +148,11 @@ protected:
         t.template head<kStageInputs>() = y.template head<kStageInputs>() + h * slope.template head<kStageInputs>();
     }
 
-    // The error scale of component i for a step from y_ to y1.
-    double error_scale(int i, const Vec& y1) const {
-        return (scaled_atol_ ? set_.atol * atol_scale_[i] : set_.atol) + set_.rtol * std::max(std::abs(y_[i]), std::abs(y1[i]));
+    // The reciprocal error scales for a step from y_ to y1: 1 / (atol_i + rtol max(|y_i|, |y1_i|)),
+    // as whole-vector operations (the per-component loop cost ~1300 instructions a dop853 step
+    // of the 26-state contact model).
+    Vec inverse_error_scales(const Vec& y1) const {
+        return (atol_ + set_.rtol * y_.cwiseAbs().cwiseMax(y1.cwiseAbs())).cwiseInverse();
     }
 
     // A (re)start at (s0, y0) with a first step `step` (<= 0: estimated).
@@ -178,7 +195,8 @@ protected:
     Vec y_prev_, f_prev_;
     Dopri5Stats stats_;
     Vec atol_scale_ = Vec::Ones();
-    bool scaled_atol_ = false;
+    Vec atol_;  // atol times atol_scale_, per component
+    void update_atol() { atol_ = set_.atol * atol_scale_; }
     double h_max_ = std::numeric_limits<double>::infinity();
 };
 
