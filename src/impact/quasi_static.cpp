@@ -412,9 +412,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     cap_step(y, nullptr);
     ode.init(0.0, y);
 
-    auto at_rest = [&](const Vec& yy, const Model& mdl) {
-        State e;
-        mdl.evaluate(yy, e);
+    auto at_rest = [&](const Vec& yy, const State& e) {  // (e: the model evaluated at yy)
         const double v = yy.segment<3>(V).norm(), w = e.Om_r.norm();
         const double wt = c.twisting ? std::abs(e.Om_t) : 0.0;
         return v <= v_eps && w <= v_eps && wt <= v_eps && e.acc.norm() <= 1e-9 * (1.0 + s.FC) &&
@@ -441,7 +439,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     ode.rhs().evaluate(ode.y(), e0);
     auto normal_margin = [&](const State& e) { return s.adhesive ? e.FN + s.FC : e.FN; };
     if (normal_margin(e0) < 0.0) return finish(QuasiStaticEnd::Kind::detached, ode.y(), e0);
-    if (at_rest(ode.y(), ode.rhs())) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);
+    if (at_rest(ode.y(), e0)) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);
     for (;;) {
         const numerics::StepStatus st = ode.step();
         if (st != numerics::StepStatus::ok)
@@ -460,15 +458,9 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
         auto consider = [&](Ev kind, const auto& loc) {
             if (ev == Ev::none || loc.s < s_ev) ev = kind, s_ev = loc.s, y_ev = loc.y;
         };
-        auto located = [&](auto g) {
-            return ode.locate_fn(
-                [&, g](const Vec& yy, const Vec&) {
-                    State ee;
-                    mdl.evaluate(yy, ee);
-                    return g(ee);
-                },
-                g(e0), g(e1));
-        };
+        // (each trial state's evaluation is the trial step's last stage, kept in mdl.last: see
+        // Dopri5::locate_fn; evaluated again, it cost 1 of the 7 evaluations of every iteration)
+        auto located = [&](auto g) { return ode.locate_fn([&, g](const Vec&) { return g(mdl.last); }, g(e0), g(e1)); };
         const Modes& m = mdl.m;
         auto g_norm = normal_margin;
         if (g_norm(e0) >= 0 && g_norm(e1) < 0) consider(Ev::detach, located(g_norm));
@@ -548,9 +540,9 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             choose_modes(mdl, y2, c, out.projection_loss);
         }
         ode.restart(s_ev, y2, ode.next_step());
-        mdl.evaluate(ode.y(), e0);
+        e0 = mdl.last;  // (the restart evaluated the model at y2)
         cap_step(ode.y(), &e0);
-        if (at_rest(ode.y(), mdl)) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);
+        if (at_rest(ode.y(), e0)) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);
     }
 }
 

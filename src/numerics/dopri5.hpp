@@ -122,7 +122,9 @@ public:
     Located locate_fn(G&& g, double g_tol = 0.0) {
         return locate_fn(g, event_value(g, y_prev_, f_prev_), event_value(g, y_, f_), g_tol);
     }
-    // The same with g's values at the step's ends given (the caller's evaluations there).
+    // The same with g's values at the step's ends given (the caller's evaluations there). Here g
+    // is called only right after the trial step's last stage, the right-hand side at (y, f), so
+    // a right-hand side that keeps its last evaluation (the contact models' `last`) may read it.
     template <class G>
     Located locate_fn(G&& g, double g_start, double g_end, double g_tol = 0.0) {
         IllinoisBracket b{0.0, h_prev_, g_start, g_end};
