@@ -354,6 +354,46 @@ TEST(ObliqueImpact, RollingSlipStopsAtTheClosedFormAngle) {
     }
 }
 
+// Rolling without slip round a 20 um fiber (sliding stuck, the roll slipping at its limit, no
+// load; in the last case also spinning about the normal, the twist slipping): the quasi-static
+// reactions in closed form on a curved target. Conservation checks: the stuck slide does no work
+// and leaves no slip, the centre keeps its distance from the axis (the normal constraint, whose
+// F_N here is the centripetal pull), and the energy ledger closes: the kinetic energy goes into
+// rolling and twisting (and the stops' projections).
+TEST(ObliqueImpact, QuasiStaticRollRoundAFiberKeepsItsConstraints) {
+    const double theta_c = 0.01;
+    const Case k = make_case(kDamped + sliding(0.3) + rolling(theta_c) + kTwisting + kTight, kFiber);
+    const double r = k.c.particle_radius, m = k.c.mass, I = k.c.moment_of_inertia;
+    const double J = I + m * r * r;
+    const double Mrc = 4.0 * k.c.pull_off_force * theta_c * k.c.radius;  // at zero normal load
+    const Vector3d axis = k.target.direction.normalized();
+    auto from_axis = [&](const Vector3d& x) {
+        const Vector3d d = x - k.target.point;
+        return (d - d.dot(axis) * axis).norm();
+    };
+    for (auto [angle, twist] : {std::pair{0.05, 0.0}, {0.5, 0.0}, {0.5, 0.3}}) {
+        const double w0 = std::sqrt(2.0 * Mrc * angle / J);  // to roll about `angle` (flat, zero load)
+        // on top of the fiber (axis y, normal +z), rolling along x, round the fiber
+        ParticleState start = at_rest(k, Vector3d(0, w0, twist * w0));
+        start.velocity = r * Vector3d(0, w0, 0).cross(Vector3d::UnitZ());
+        const ObliqueResult res = resolve_resting_contact(k.c, k.target, start, nullptr, k.sol);
+        SCOPED_TRACE(describe(res));
+        EXPECT_TRUE(res.outcome == ObliqueOutcome::stick || res.outcome == ObliqueOutcome::stick_after_roll);
+        EXPECT_GT(res.roll_angle, 0.5 * angle);
+        EXPECT_GT(std::abs(res.exit.position.x()), 0.1 * angle * r);  // it did go round
+        // (on a curved target the stuck slide's constraint drifts with the integration error, by
+        // 1e-9 and 2e-9 of the distance rolled at post_stick_rtol 1e-10 (the same with the earlier
+        // linear solve); an error in the curvature terms slipped by 1e-3 to 1e-1 of it)
+        EXPECT_LE(res.slip_distance, 100.0 * k.sol.post_stick_rtol * res.roll_angle * r);
+        EXPECT_NEAR(from_axis(res.exit.position) / from_axis(start.position), 1.0, 1e-9);
+        if (twist == 0.0) EXPECT_LE(res.twist_angle, 1e-12);
+        else EXPECT_GT(res.twist_angle, 0.0);
+        const double ke = 0.5 * J * w0 * w0 + 0.5 * I * twist * twist * w0 * w0;
+        EXPECT_NEAR((res.energy.rolling + res.energy.twisting + res.energy.quasi_static) / ke, 1.0, 1e-6);
+        EXPECT_LE(relative_residual(res), 1e-8);
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // 5. Static thresholds of a particle resting in its adhesive well under a constant load.
 namespace {

@@ -2,7 +2,6 @@
 
 #include "core/errors.hpp"
 #include "numerics/dopri5.hpp"
-#include "numerics/small_solve.hpp"
 
 #include <Eigen/Dense>
 #include <fmt/format.h>
@@ -68,23 +67,16 @@ double contact_w(const Setup& s, double FN) {
     if (s.adhesive) return 0.5 * (1.0 + std::sqrt(std::max(0.0, 1.0 + FN / s.FC)));
     return std::cbrt(std::max(FN, 0.0));
 }
-double contact_w_slope(const Setup& s, double FN) {
-    if (s.adhesive) return 1.0 + FN / s.FC > 0.0 ? 0.25 / (s.FC * std::sqrt(1.0 + FN / s.FC)) : 0.0;
-    return FN > 0.0 ? std::cbrt(FN) / (3.0 * FN) : 0.0;
-}
-// Contact radius (normalised) from contact_w, and its slope d a / d w.
-struct ContactRadius {
-    double a, slope;
-};
-ContactRadius contact_radius(const Setup& s, double w) {
-    if (!s.adhesive) return {s.hertz_a * w, s.hertz_a};
-    const double c = std::cbrt(w);  // a = a0 w^(2/3)
-    return {s.a0 * c * c, s.a0 * (2.0 / 3.0) / c};
+// Contact radius (normalised) from contact_w: a = a0 w^(2/3) (JKR), hertz_a w (Hertz).
+double contact_radius(const Setup& s, double w) {
+    if (!s.adhesive) return s.hertz_a * w;
+    const double c = std::cbrt(w);
+    return s.a0 * c * c;
 }
 
 // The twisting limit M_tc = c_t a mu |F_N + 2 F_C| at an evaluated state (a cube root: taken where
 // asked, not at every evaluation).
-double twist_limit(const Setup& s, const State& e) { return s.twist_factor * contact_radius(s, e.w).a * e.Flim; }
+double twist_limit(const Setup& s, const State& e) { return s.twist_factor * contact_radius(s, e.w) * e.Flim; }
 
 struct Model {
     const Setup* S;
@@ -93,7 +85,7 @@ struct Model {
     // after them are quadratures (the integrator skips their stage values)
     static constexpr int kInputs = WS;
 
-    // Solves the constrained rigid-body dynamics for the accelerations and reactions.
+    // The constrained rigid-body dynamics: the accelerations and the reactions, in closed form.
     void evaluate(const Vec& y, State& e) const {
         const Setup& s = *S;
         const Vector3d x = y.segment<3>(P), v = y.segment<3>(V), Om = y.segment<3>(W);
@@ -118,10 +110,6 @@ struct Model {
         } else {
             e.ext = Load{};
         }
-        // tangent basis
-        const Vector3d t1 = (std::abs(n.x()) < 0.9 ? Vector3d::UnitX() : Vector3d::UnitY()).cross(n).normalized();
-        const Vector3d t2 = n.cross(t1);
-        const Vector3d tb[2] = {t1, t2};
         // Slip directions: along the relative motion, continued smoothly through its stop
         // (sign against the segment's initial direction) so that a step may cross the stop and
         // the stop is located as an event rather than crept up to.
@@ -131,109 +119,48 @@ struct Model {
         };
         const Vector3d& wdir = e.slide_dir = along(e.vs, m.slide_dir);
         const Vector3d& rdir = e.roll_dir = along(e.Om_r, m.roll_dir);
-        const double tsign = m.twist_sign;
 
-        // Unknown reactions r = (F_N, sliding (2), rolling (2), twisting); with m = r_p = 1:
-        //   a = F_e + F_N n + F_s,   I alpha = T_e - n x F_s + M_r + M_t n,
-        // each linear in r. The constraint rows (the centre stays on its surface; a stuck
-        // resistance keeps its relative velocity zero) give up to 6 rows; absent reactions are zero.
-        using Vec6 = Eigen::Matrix<double, 6, 1>;
-        Vector3d fc[6], tc[6];  // force and torque per unit reaction
-        for (int j = 0; j < 6; ++j) fc[j].setZero(), tc[j].setZero();
-        const bool stuck_s = m.slide == Res::stuck, stuck_r = m.roll == Res::stuck, stuck_t = m.twist == Res::stuck;
-        // only the rolling and twisting slip limits depend on F_N nonlinearly
-        const bool nonlinear = m.roll == Res::slipping || m.twist == Res::slipping;
-        // first guess for the lagged limits: the last evaluation's F_N (the stages of a step lie
-        // close together), else the external load's
-        const bool warm = nonlinear && std::isfinite(fn_guess);
-        double FN = warm ? fn_guess : -e.ext.force.dot(n);
-        // What does not depend on F_N, set up once: the stuck reactions' columns, a slipping
-        // slide's share of the normal force's column and of the load, and the constraint rows.
-        Vector3d f0_base = e.ext.force, t0_base = e.ext.torque, fc0_base = n, tc0_base = Vector3d::Zero();
-        if (stuck_s) {
-            for (int i = 0; i < 2; ++i) fc[1 + i] = tb[i], tc[1 + i] = -n.cross(tb[i]);
-        } else if (m.slide == Res::slipping) {
-            // Coulomb at the limit, Marshall (2009) eq. 43: F_s = -mu (F_N + 2 F_C) w
-            fc0_base -= s.mu * wdir, tc0_base += s.mu * n.cross(wdir);
-            f0_base -= 2.0 * s.mu * s.FC * wdir, t0_base += 2.0 * s.mu * s.FC * n.cross(wdir);
-        }
-        if (stuck_r)
-            for (int i = 0; i < 2; ++i) tc[3 + i] = tb[i];
-        if (stuck_t) tc[5] = n;
-        // rows: constraint(a, alpha) = target, for the active reactions only (the others are
-        // zero: their columns and rows decouple), solved as one small dense block
-        int act[6], k = 0;
-        Vector3d ca[6], cal[6];
-        double target[6];
-        auto row = [&](int j, const Vector3d& a_row, const Vector3d& alpha_row, double t) {
-            act[k] = j, ca[k] = a_row, cal[k] = alpha_row, target[k] = t, ++k;
-        };
-        row(0, n, Vector3d::Zero(), -v.dot(e.ndot));
-        for (int i = 0; stuck_s && i < 2; ++i) row(1 + i, tb[i], -n.cross(tb[i]), tb[i].dot(Om.cross(e.ndot)));
-        for (int i = 0; stuck_r && i < 2; ++i) row(3 + i, Vector3d::Zero(), tb[i], e.Om_t * tb[i].dot(e.ndot));
-        if (stuck_t) row(5, Vector3d::Zero(), n, -Om.dot(e.ndot));
-        double A_stuck[6][6];  // the columns of the stuck reactions (all but F_N's, the first)
-        for (int r = 0; r < k; ++r)
-            for (int c = 1; c < k; ++c) A_stuck[r][c] = ca[r].dot(fc[act[c]]) + cal[r].dot(tc[act[c]]) / s.I;
-        Vec6 z = Vec6::Zero();
-        for (int iter = 0; iter < 6; ++iter) {
-            // Newton on the F_N-dependence of the slipping limits: linearised about the guess
-            const double w = contact_w(s, FN);
-            const double dw = contact_w_slope(s, FN);
-            // Dominik & Tielens rolling limit 4 F_C (a/a0)^(3/2) theta_c R
-            e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
-            const double dMrc = s.adhesive ? 4.0 * s.FC * dw * s.theta_c * s.R : 0.0;
-            Vector3d f0 = f0_base, t0 = t0_base;
-            fc[0] = fc0_base, tc[0] = tc0_base;
-            if (m.roll == Res::slipping) {
-                t0 -= (e.Mrc - dMrc * FN) * rdir;
-                tc[0] -= dMrc * rdir;
-            }
-            if (m.twist == Res::slipping) {
-                // M_tc = c_t mu a(F_N) (F_N + 2 F_C), linearised about the guess
-                const double kt = tsign * s.twist_factor * s.mu;
-                const ContactRadius cr = contact_radius(s, w);  // (a cube root: only the twisting limit needs a)
-                const double a = cr.a, da = cr.slope * dw;
-                const double lim = a * (FN + 2.0 * s.FC), dlim = a + da * (FN + 2.0 * s.FC);
-                tc[0] -= kt * dlim * n, t0 -= kt * (lim - dlim * FN) * n;
-            }
-            double A[6][6], b[6];
-            for (int r = 0; r < k; ++r) {
-                A[r][0] = ca[r].dot(fc[0]) + cal[r].dot(tc[0]) / s.I;
-                for (int c = 1; c < k; ++c) A[r][c] = A_stuck[r][c];
-                b[r] = target[r] - ca[r].dot(f0) - cal[r].dot(t0) / s.I;
-            }
-            numerics::solve_small(A, b, k);
-            z.setZero();
-            for (int r = 0; r < k; ++r) z[act[r]] = b[r];
-            const double change = std::abs(z[0] - FN);
-            FN = z[0];
-            e.acc = f0, e.alpha = t0;
-            for (int j = 0; j < 6; ++j) e.acc += z[j] * fc[j], e.alpha += z[j] * tc[j];
-            e.alpha /= s.I;
-            // Newton converges quadratically: a correction below 1e-7 of the scale leaves an error
-            // of order 1e-14 of it, so from a warm start one such iteration is enough
-            const double scale = std::abs(FN) + s.FC + 1e-300;
-            if (!nonlinear || change <= 1e-13 * scale || (warm && iter == 0 && change <= 1e-7 * scale)) break;
-        }
-        e.FN = FN;
-        if (nonlinear) fn_guess = FN;
+        // Reactions (m = r_p = 1): a = F_e + F_N n + F_s,  I alpha = T_e - n x F_s + M_r + M_t n,
+        // with F_s, M_r tangential. The constraints: the centre stays on its surface,
+        // a . n = -v . ndot; a stuck slide keeps the contact point's tangential velocity zero,
+        // (a - alpha x n)_t = (Omega x ndot)_t; a stuck roll keeps Omega_r's, alpha_t = Omega_t ndot;
+        // a stuck twist Omega_t's, alpha . n = -Omega . ndot. The normal constraint decouples (no
+        // tangential reaction has a normal part), so F_N, and with it every slip limit, is explicit;
+        // the stuck reactions then follow in closed form (no solve, no iteration).
+        const double FN = e.FN = -v.dot(e.ndot) - e.ext.force.dot(n);
         const double w = e.w = contact_w(s, FN);
         e.Flim = s.mu * std::abs(FN + 2.0 * s.FC);
+        // Dominik & Tielens rolling limit 4 F_C (a/a0)^(3/2) theta_c R
         e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
         e.Fs.setZero(), e.Mr.setZero(), e.Mt = 0.0;
-        if (stuck_s) e.Fs = z[1] * t1 + z[2] * t2;
-        else if (m.slide == Res::slipping) e.Fs = -e.Flim * wdir;
-        if (stuck_r) e.Mr = z[3] * t1 + z[4] * t2;
-        else if (m.roll == Res::slipping) e.Mr = -e.Mrc * rdir;
-        if (stuck_t) e.Mt = z[5];
-        else if (m.twist == Res::slipping) e.Mt = -tsign * twist_limit(s, e);
+        // the slipping resistances at their limits; Coulomb, Marshall (2009) eq. 43: F_s = -mu (F_N + 2 F_C) w
+        if (m.slide == Res::slipping) e.Fs = -e.Flim * wdir;
+        if (m.roll == Res::slipping) e.Mr = -e.Mrc * rdir;
+        if (m.twist == Res::slipping) e.Mt = -m.twist_sign * twist_limit(s, e);
+        // the known force and torque (the load, F_N and the slipping resistances)
+        const Vector3d F = e.ext.force + FN * n + e.Fs;
+        const Vector3d M = e.ext.torque - n.cross(e.Fs) + e.Mr + e.Mt * n;
+        auto tangential = [&n](const Vector3d& x) { return Vector3d(x - x.dot(n) * n); };
+        Vector3d Fs_stuck = Vector3d::Zero(), Mr_stuck = Vector3d::Zero();
+        if (m.roll == Res::stuck) {
+            const Vector3d alpha_t = e.Om_t * e.ndot;  // (ndot is tangential)
+            if (m.slide == Res::stuck) Fs_stuck = tangential(Om.cross(e.ndot) - F) + alpha_t.cross(n);
+            Mr_stuck = s.I * alpha_t - tangential(M) + n.cross(Fs_stuck);
+        } else if (m.slide == Res::stuck) {
+            // alpha_t = (M - n x F_s)_t / I, so F_s (1 + 1/I) = (Omega x ndot - F)_t + (M x n) / I
+            Fs_stuck = (tangential(Om.cross(e.ndot) - F) + M.cross(n) / s.I) / (1.0 + 1.0 / s.I);
+        }
+        const double Mt_stuck = m.twist == Res::stuck ? -s.I * Om.dot(e.ndot) - M.dot(n) : 0.0;
+        e.acc = F + Fs_stuck;
+        e.alpha = (M - n.cross(Fs_stuck) + Mr_stuck + Mt_stuck * n) / s.I;
+        if (m.slide == Res::stuck) e.Fs = Fs_stuck;
+        if (m.roll == Res::stuck) e.Mr = Mr_stuck;
+        if (m.twist == Res::stuck) e.Mt = Mt_stuck;
     }
 
     // The last right-hand side's evaluation: after an accepted dopri5 step that is the state at
     // the step's end (first-same-as-last), so the event checks need no evaluation of their own.
     mutable State last{};
-    mutable double fn_guess = std::numeric_limits<double>::quiet_NaN();  // F_N of the last nonlinear solve
     mutable ScaledAffineLoad affine{};  // the external load's affine form (Setup::load_units)
     void operator()(const Vec& y, Vec& f) const {
         State& e = last;
