@@ -2,7 +2,7 @@
 
 #include "core/errors.hpp"
 #include "numerics/dop853.hpp"
-#include "numerics/illinois.hpp"
+#include "numerics/root_bracket.hpp"
 
 #include <fmt/format.h>
 
@@ -231,11 +231,11 @@ double root_time_tolerance(double ta, double tb) {
     return 100.0 * std::numeric_limits<double>::epsilon() * (std::abs(tb) + (tb - ta));
 }
 
-// The Illinois method on [ta, tb], where f(t) changes sign from fa to fb, down to a bracket of
+// Regula falsi (numerics::RootBracket) on [ta, tb], where f(t) changes sign from fa to fb, down to a bracket of
 // width tol: the bracket's end on fb's side (an exact zero counts on that side).
 template <class F>
 double far_side_of_sign_change(double ta, double tb, double fa, double fb, double tol, F&& f) {
-    numerics::IllinoisBracket b{ta, tb, fa, fb};
+    numerics::RootBracket b{ta, tb, fa, fb};
     while (b.hi - b.lo > tol) {
         const double tm = b.next();
         const double fm = f(tm);
@@ -247,7 +247,7 @@ double far_side_of_sign_change(double ta, double tb, double fa, double fb, doubl
 
 // The integrator within the bodies' reach, where contacts are watched: CVODE with its root
 // functions, or DOP853 (solver.flight.near) with the same root functions and directions checked
-// at each step's end and located on its dense output by the Illinois method, to CVODE's time
+// at each step's end and located on its dense output by regula falsi (RootBracket), to CVODE's time
 // tolerance 100 u (|t| + |h|); as CVODE, it returns the first time on the far side of the root.
 // DOP853 starts at full order where CVODE restarts at order 1 with a short step after every
 // rebound (about 15 steps before it reaches full order and step).
@@ -709,7 +709,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     };
     FlightSystem::Cartesian ca = s.cartesian(y_prev.data());  // at the step's start
     // The sign change of f inside [t_a, t_b] (f(t_a) = fa and f(t_b) = fb of opposite signs, or
-    // fb = 0), located on CVODE's interpolant by the Illinois method, as CVODE locates its roots:
+    // fb = 0), located on CVODE's interpolant by regula falsi (RootBracket), as CVODE locates its roots:
     // to its time tolerance 100 u (|t| + |h|) for a contact, to 1e-7 of the interval for a closest
     // approach (its distance is stationary there). Returns the first time found on fb's side of
     // the change; the state there is left in y_work.

@@ -171,7 +171,7 @@ public:
     Located locate(int i, double level, double theta_hi = 1.0) {
         prepare_dense();
         auto g = [&](double th) { return dense_component(th, i) - level; };
-        const double th = illinois(g, 0.0, theta_hi, y_prev_[i] - level, g(theta_hi));
+        const double th = bracketed_root(g, 0.0, theta_hi, y_prev_[i] - level, g(theta_hi));
         const double h = th * h_prev_;
         Located out;
         if (event_state_ == EventState::dense_output) {
@@ -347,13 +347,14 @@ private:
                 return g(y, f);
             }
         };
-        return illinois(gt, 0.0, 1.0, glo, ghi, std::max(g_tol, event_root_tolerance(set_.rtol, glo, ghi)));
+        return bracketed_root(gt, 0.0, 1.0, glo, ghi, std::max(g_tol, event_root_tolerance(set_.rtol, glo, ghi)));
     }
-    // Illinois on the step fraction th in [lo, hi] for g(th); returns the fraction past the change.
+    // Regula falsi (RootBracket) on the step fraction th in [lo, hi] for g(th); returns the
+    // fraction past the change.
     template <class G>
-    double illinois(G&& g, double lo, double hi, double glo, double ghi, double g_tol = 0.0) {
+    double bracketed_root(G&& g, double lo, double hi, double glo, double ghi, double g_tol = 0.0) {
         if ((glo > 0) == (ghi > 0)) return hi;
-        IllinoisBracket b{lo, hi, glo, ghi};
+        RootBracket b{lo, hi, glo, ghi};
         for (int k = 0; k < 100 && b.hi - b.lo > 1e-14; ++k) {
             const double th = b.next();
             const double gv = g(th);

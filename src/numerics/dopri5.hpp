@@ -115,7 +115,7 @@ public:
 
     // Locates a sign change of a function g(y, f) of the state and its derivative (or g(y), see
     // event_value) within the last accepted step (the caller saw g change sign between y_prev()
-    // and y()). Illinois regula falsi on the step length, each trial a full RK step from the start
+    // and y()). Regula falsi (RootBracket) on the step length, each trial a full RK step from the start
     // of the step, to |g| <= g_tol (at least event_root_tolerance) or a relative step-length
     // bracket of 1e-14.
     template <class G>
@@ -127,7 +127,7 @@ public:
     // a right-hand side that keeps its last evaluation (the contact models' `last`) may read it.
     template <class G>
     Located locate_fn(G&& g, double g_start, double g_end, double g_tol = 0.0) {
-        IllinoisBracket b{0.0, h_prev_, g_start, g_end};
+        RootBracket b{0.0, h_prev_, g_start, g_end};
         Located out{s_, y_, f_};
         double h_last = -1.0;
         if ((b.glo > 0) == (b.ghi > 0)) {  // no sign change (a switch left g at rounding level): stay at the start

@@ -2,7 +2,7 @@
 // What the embedded explicit Runge-Kutta pairs (dopri5.hpp, dop853.hpp) share: settings,
 // statistics, the state of the last accepted step, the starting-step heuristic, the error scale
 // and the accessors their callers use.
-#include "numerics/illinois.hpp"
+#include "numerics/root_bracket.hpp"
 
 #include <Eigen/Core>
 
@@ -42,7 +42,7 @@ enum class StepStatus { ok, too_many_steps, step_underflow, not_finite };
 // by that little of its function's scale, as a step's local error is by rtol of the state's; the
 // search on to a bracket of 1e-14 cost iterations for nothing (each a full step in dopri5; default
 // run -2.7 % instructions, bench oblique's errors unchanged). Taken only past the change
-// (IllinoisBracket::past): taken before it, the new mode saw its switch function unchanged and
+// (RootBracket::past): taken before it, the new mode saw its switch function unchanged and
 // switched back (test ParameterSweepDefaultTolerances: spin 1e7 rad/s chattered past 1e5 switches).
 inline double event_root_tolerance(double rtol, double g_start, double g_end) {
     return 1e-2 * rtol * std::max(std::abs(g_start), std::abs(g_end));
