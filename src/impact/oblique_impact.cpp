@@ -149,6 +149,13 @@ struct Params {
     ScaledAffineLoad::Units load_units;  // the state's units for the load's affine form (origin x0)
 };
 
+// The centre's offset from the target's axis (fiber) or centre (sphere), in L: along the normal.
+Vector3d normal_offset(const Params& p, const Vector3d& Xd) {
+    Vector3d c = p.base + Xd;
+    if (p.kind == TargetKind::fiber) c -= c.dot(p.dir) * p.dir;
+    return c;
+}
+
 // Everything the right-hand side computes at a state, for events and mode switches.
 struct Eval {
     double q, p, g, F, Flim;
@@ -184,9 +191,9 @@ struct FullModel {
         if (p.kind == TargetKind::flat) {
             e.n = p.dir, e.ndot.setZero();
         } else {
-            Vector3d c = p.base + Xd;
+            const Vector3d c = normal_offset(p, Xd);
             Vector3d vt = v;
-            if (p.kind == TargetKind::fiber) c -= c.dot(p.dir) * p.dir, vt -= vt.dot(p.dir) * p.dir;
+            if (p.kind == TargetKind::fiber) vt -= vt.dot(p.dir) * p.dir;
             const double rho = c.norm();
             const double inv_rho = 1.0 / rho;
             e.n = c * inv_rho;
@@ -327,6 +334,13 @@ struct FullModel {
         d[LS] = m.slide == Spring::slip ? g * m.slip_path_sign * slip_path_sign_at(e.vs, xi) * e.vs.norm() : 0.0;
         d[LR] = g * e.Om_r.norm();
         d[LT] = g * std::abs(e.Om_t);
+    }
+    // The normal speed p = -v . n alone (the turn's function: no full evaluation).
+    double normal_speed(const Vec& y) const {
+        const Vector3d v = y.template segment<3>(V);
+        if (P->kind == TargetKind::flat) return -v.dot(P->dir);
+        const Vector3d c = normal_offset(*P, y.template segment<3>(X));
+        return -v.dot(c) / c.norm();
     }
     // the external load's affine form in these units (Params::load_units)
     mutable ScaledAffineLoad affine{};
@@ -555,7 +569,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         // The turn (p from + to -) is booked where it falls, without a restart, which would cost
         // a full step; so is a reversal of v_s . xi within a slip (see Modes::slip_path_sign).
         std::optional<typename Ode::Located> turn, reversal;
-        if (!turned && e0.p > 0.0 && e1.p <= 0.0) turn = locate_booked([](const Eval& ee) { return ee.p; });
+        if (!turned && e0.p > 0.0 && e1.p <= 0.0)
+            turn = locate_dense([&](const Vec& yy) { return mdl.normal_speed(yy); }, e0.p, e1.p);
         if (mdl.m.slide == Spring::slip) {
             auto along = [&](const Eval& ee) { return mdl.m.slip_path_sign * ee.vs.dot(ee.u_s); };  // (u_s = F_lim xi)
             if (along(e0) > 0.0 && along(e1) < 0.0) reversal = locate_booked(along);

@@ -141,7 +141,7 @@ public:
             const double e5 = std::sqrt(d5.squaredNorm() / N), e3 = std::sqrt(d3.squaredNorm() / N);
             const double deno = e5 * e5 + 0.01 * e3 * e3;
             double e = deno > 0.0 ? std::abs(h_) * e5 * e5 / std::sqrt(deno) : 0.0;
-            if (!std::isfinite(e) || !y1.allFinite()) {
+            if (!std::isfinite(e) || !std::isfinite(y1.sum())) {  // (a sum: cheaper than allFinite, inf or NaN alike)
                 if (h_ > 0) {  // overflow in a too-long step: shrink and retry
                     h_ *= 0.1;
                     ++stats_.rejected;
