@@ -115,8 +115,17 @@ void Deposit::near(const Eigen::Vector3d& point, double reach, std::vector<fligh
     if (particles_.empty() || !finite(point) || !(reach >= 0.0)) return;
     auto consider = [&](const flight::SphereObstacle& s) {
         Eigen::Vector3d c = s.center;
-        c.z() += length_ * std::round((point.z() - c.z()) / length_);  // the image nearest the point
-        if ((c - point).norm() <= reach + s.radius) out.push_back({c, s.radius, s.id});
+        // the image nearest the point (centres are stored wrapped into [0, L): one period away at
+        // most for a point within a period of the segment; round() beyond)
+        const double dz = point.z() - c.z();
+        if (std::abs(dz) < 0.5 * length_) {
+        } else if (std::abs(dz) < 1.5 * length_) {
+            c.z() += dz > 0.0 ? length_ : -length_;
+        } else {
+            c.z() += length_ * std::round(dz / length_);
+        }
+        const double within = reach + s.radius;
+        if ((c - point).squaredNorm() <= within * within) out.push_back({c, s.radius, s.id});
     };
     // Centres within reach + r_max (padded against rounding at cell faces and in the wrap).
     const double r = reach + largest_radius_ + 1e-9 * cell_;
