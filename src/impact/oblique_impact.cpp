@@ -150,7 +150,7 @@ struct Params {
 };
 
 // The centre's offset from the target's axis (fiber) or centre (sphere), in L: along the normal.
-Vector3d normal_offset(const Params& p, const Vector3d& Xd) {
+[[gnu::always_inline]] inline Vector3d normal_offset(const Params& p, const Vector3d& Xd) {
     Vector3d c = p.base + Xd;
     if (p.kind == TargetKind::fiber) c -= c.dot(p.dir) * p.dir;
     return c;
