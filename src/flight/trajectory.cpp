@@ -72,6 +72,7 @@ struct FlightSystem final : sundials::OdeSystem {
     ParticleInFlow p;
     std::size_t n = 4;
     double a = 1.0, U = 1.0;  // fiber radius, U0
+    double inv_U = 1.0;       // 1 / U0 (a product per sample instead of a division)
     double R = 0.0;           // contact at s = R
     bool cell = true;
     double s_exit = 0.0, x_exit = 0.0, y_exit2 = 0.0;
@@ -104,7 +105,7 @@ struct FlightSystem final : sundials::OdeSystem {
     }
     // slip (fluid minus particle velocity) in the polar basis (e_r, e_phi, e_z), normalised
     Eigen::Vector3d slip(const double* y, const PolarFlowSample& u) const {
-        return Eigen::Vector3d(u.ur / U - y[2], u.uphi / U - (1.0 + y[0]) * y[3], n == 6 ? -y[5] : 0.0);
+        return Eigen::Vector3d(u.ur * inv_U - y[2], u.uphi * inv_U - (1.0 + y[0]) * y[3], n == 6 ? -y[5] : 0.0);
     }
     void rhs(double, const double* y, double* f) override {
         const PolarFlowSample u = flow->velocity_polar(y[0], y[1]);
@@ -491,6 +492,7 @@ TrajectoryIntegrator::TrajectoryIntegrator(const FlowField& flow, const Particle
     s.p = particle;
     s.a = flow.fiber_radius();
     s.U = flow.velocity();
+    s.inv_U = 1.0 / s.U;
     s.n = particle.gravity_hat.z() != 0.0 ? 6 : 4;
     s.R = particle.interception;
     s.cell = flow.is_cell();
