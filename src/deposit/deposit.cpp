@@ -118,12 +118,8 @@ void Deposit::near(const Eigen::Vector3d& point, double reach, std::vector<fligh
         // the image nearest the point (centres are stored wrapped into [0, L): one period away at
         // most for a point within a period of the segment; round() beyond)
         const double dz = point.z() - c.z();
-        if (std::abs(dz) < 0.5 * length_) {
-        } else if (std::abs(dz) < 1.5 * length_) {
-            c.z() += dz > 0.0 ? length_ : -length_;
-        } else {
-            c.z() += length_ * std::round(dz / length_);
-        }
+        if (std::abs(dz) >= 0.5 * length_)
+            c.z() += std::abs(dz) < 1.5 * length_ ? std::copysign(length_, dz) : length_ * std::round(dz / length_);
         const double within = reach + s.radius;
         if ((c - point).squaredNorm() <= within * within) out.push_back({c, s.radius, s.id});
     };

@@ -133,7 +133,7 @@ struct Model {
         // Dominik & Tielens rolling limit 4 F_C (a/a0)^(3/2) theta_c R
         e.Mrc = s.adhesive ? 4.0 * s.FC * w * s.theta_c * s.R : 0.0;
         e.Fs.setZero(), e.Mr.setZero(), e.Mt = 0.0;
-        // the slipping resistances at their limits; Coulomb, Marshall (2009) eq. 43: F_s = -mu (F_N + 2 F_C) w
+        // the slipping resistances at their limits; Coulomb, Marshall (2009) eq. 43: F_s = -mu |F_N + 2 F_C| w
         if (m.slide == Res::slipping) e.Fs = -e.Flim * wdir;
         if (m.roll == Res::slipping) e.Mr = -e.Mrc * rdir;
         if (m.twist == Res::slipping) e.Mt = -m.twist_sign * twist_limit(s, e);
