@@ -355,7 +355,8 @@ TEST(ObliqueImpact, RollingSlipStopsAtTheClosedFormAngle) {
 }
 
 // Rolling without slip round a 20 um fiber (sliding stuck, the roll slipping at its limit, no
-// load; in the last case also spinning about the normal, the twist slipping): the quasi-static
+// load; in one case also spinning about the normal, the twist slipping; in one rolling obliquely,
+// the twist stuck): the quasi-static
 // reactions in closed form on a curved target. Conservation checks: the stuck slide does no work
 // and leaves no slip, the centre keeps its distance from the axis (the normal constraint, whose
 // F_N here is the centripetal pull), and the energy ledger closes: the kinetic energy goes into
@@ -371,11 +372,14 @@ TEST(ObliqueImpact, QuasiStaticRollRoundAFiberKeepsItsConstraints) {
         const Vector3d d = x - k.target.point;
         return (d - d.dot(axis) * axis).norm();
     };
-    for (auto [angle, twist] : {std::pair{0.05, 0.0}, {0.5, 0.0}, {0.5, 0.3}}) {
+    // (angle, spin about the normal, spin along x: then it rolls obliquely, partly along the axis,
+    // and the stuck twist must hold Omega . n = 0 as the normal turns under that spin: Omega . ndot)
+    for (auto [angle, twist, oblique] : {std::tuple{0.05, 0.0, 0.0}, {0.5, 0.0, 0.0}, {0.5, 0.3, 0.0}, {0.5, 0.0, 0.7}}) {
         const double w0 = std::sqrt(2.0 * Mrc * angle / J);  // to roll about `angle` (flat, zero load)
-        // on top of the fiber (axis y, normal +z), rolling along x, round the fiber
-        ParticleState start = at_rest(k, Vector3d(0, w0, twist * w0));
-        start.velocity = r * Vector3d(0, w0, 0).cross(Vector3d::UnitZ());
+        // on top of the fiber (axis y, normal +z), rolling along x (and y), round the fiber
+        const Vector3d rolling_spin(oblique * w0, w0, 0.0);
+        ParticleState start = at_rest(k, rolling_spin + Vector3d(0, 0, twist * w0));
+        start.velocity = r * rolling_spin.cross(Vector3d::UnitZ());
         const ObliqueResult res = resolve_resting_contact(k.c, k.target, start, nullptr, k.sol);
         SCOPED_TRACE(describe(res));
         EXPECT_TRUE(res.outcome == ObliqueOutcome::stick || res.outcome == ObliqueOutcome::stick_after_roll);
@@ -386,9 +390,11 @@ TEST(ObliqueImpact, QuasiStaticRollRoundAFiberKeepsItsConstraints) {
         // linear solve); an error in the curvature terms slipped by 1e-3 to 1e-1 of it)
         EXPECT_LE(res.slip_distance, 100.0 * k.sol.post_stick_rtol * res.roll_angle * r);
         EXPECT_NEAR(from_axis(res.exit.position) / from_axis(start.position), 1.0, 1e-9);
-        if (twist == 0.0) EXPECT_LE(res.twist_angle, 1e-12);
+        // a stuck twist's spin drifts with the integration error only (measured 5e-9 of the roll at
+        // the oblique roll; 1e-12 by symmetry along x)
+        if (twist == 0.0) EXPECT_LE(res.twist_angle, 100.0 * k.sol.post_stick_rtol * res.roll_angle + 1e-12);
         else EXPECT_GT(res.twist_angle, 0.0);
-        const double ke = 0.5 * J * w0 * w0 + 0.5 * I * twist * twist * w0 * w0;
+        const double ke = 0.5 * J * rolling_spin.squaredNorm() + 0.5 * I * twist * twist * w0 * w0;
         EXPECT_NEAR((res.energy.rolling + res.energy.twisting + res.energy.quasi_static) / ke, 1.0, 1e-6);
         EXPECT_LE(relative_residual(res), 1e-8);
     }
