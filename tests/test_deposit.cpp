@@ -101,6 +101,8 @@ TEST(Deposit, ValidatesParentAndRadius) {
     EXPECT_THROW(d.add({0, 0, 0}, INFINITY, -1), std::invalid_argument);
     EXPECT_THROW(d.add({NAN, 0, 0}, r, -1), std::invalid_argument);
     EXPECT_THROW(Deposit(0.0, L, r), std::invalid_argument);
+    EXPECT_THROW(Deposit(rf, L, r, -1e-6), std::invalid_argument);
+    EXPECT_THROW(Deposit(rf, L, r, INFINITY), std::invalid_argument);
     EXPECT_EQ(d.size(), 1u);
 }
 
@@ -233,11 +235,15 @@ TEST(DepositStatistics, PatternClasses) {
     EXPECT_NE(rule.find("0.3"), std::string::npos) << rule;
 }
 
-TEST(DepositIndex, NearMatchesBruteForceWithPeriodicImages) {
+// (cells of 2 r_max, and of 2 (typical reach + r_max) as the run sizes them for its flights' queries)
+class DepositIndexCells : public ::testing::TestWithParam<double> {};
+INSTANTIATE_TEST_SUITE_P(Cells, DepositIndexCells, ::testing::Values(0.0, flight::obstacle_query_reach(rf, 1.5e-6)));
+
+TEST_P(DepositIndexCells, NearMatchesBruteForceWithPeriodicImages) {
     std::mt19937_64 rng(2024);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     const double rmax = 1.5e-6;
-    Deposit d(rf, L, rmax);
+    Deposit d(rf, L, rmax, GetParam());
     std::vector<std::tuple<Eigen::Vector3d, double>> spheres;
     for (int k = 0; k < 2000; ++k) {
         const Eigen::Vector3d x(-30e-6 + 60e-6 * u(rng), -30e-6 + 60e-6 * u(rng), L * u(rng));

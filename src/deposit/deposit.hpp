@@ -4,8 +4,9 @@
 //
 // Geometry (the flight's): fiber axis = z axis, gas along +x, a periodic fiber segment z in
 // [0, L) with images at z +- L. Deposits at rest are held fixed when later particles hit them.
-// A uniform hash of xy columns (cells of 2 r_max), each column sorted in z and searched by
-// bisection, makes near() O(1) on average; const queries are safe from several threads (nothing
+// A uniform hash of xy columns (cells of twice the typical query's reach plus r_max: a flight's
+// query visits about four), each column sorted in z and searched by bisection, makes near() O(1)
+// on average; const queries are safe from several threads (nothing
 // is cached on a query).
 #include "flight/obstacles.hpp"
 
@@ -41,8 +42,10 @@ public:
     // Relative tolerance on r_i + r_j within which two spheres count as touching.
     static constexpr double kContactTolerance = 1e-6;
 
-    // max_particle_radius sets the cell size only; larger particles are still found.
-    Deposit(double fiber_radius, double segment_length, double max_particle_radius);
+    // max_particle_radius and typical_reach (the reach most queries ask for, m; 0: small) set the
+    // cell size only (2 (typical_reach + r_max), at least 2 r_max); larger particles and reaches are
+    // still found.
+    Deposit(double fiber_radius, double segment_length, double max_particle_radius, double typical_reach = 0.0);
 
     // Adds a particle at rest held by `parent` (-1: the fiber); returns its id (0, 1, 2, ...).
     // Throws std::invalid_argument for an unknown parent, a radius not > 0 and finite, or a

@@ -575,7 +575,8 @@ RunResult run_deposition(const Scene& scene, const RunControl& control) {
     res.flight_near = flights[0]->near_method();
     res.adhesion_parameter = sh.fiber_setup.surface_energy /
                              (scene.particle.density * scene.flow->velocity * scene.flow->velocity * sh.particle.radius);
-    res.deposit = std::make_unique<Deposit>(sh.fiber.radius, sh.length, sh.particle.radius);
+    res.deposit = std::make_unique<Deposit>(sh.fiber.radius, sh.length, sh.particle.radius,
+                                            flight::obstacle_query_reach(sh.fiber.radius, sh.particle.radius));
     Deposit& dep = *res.deposit;
     // without accumulation the flights see an empty deposit and the captures go to `clean`
     Deposit clean(sh.fiber.radius, sh.length, sh.particle.radius);

@@ -35,6 +35,12 @@ public:
     virtual void step_flown(const Eigen::Vector3d& /*from*/, const Eigen::Vector3d& /*to*/, double /*path*/) const {}
 };
 
+// The smallest reach the flight asks an ObstacleIndex for (trajectory.cpp): 0.5 a_f + 4 r_p
+// (any unit), so that an index can size its cells for its queries.
+inline double obstacle_query_reach(double fiber_radius, double particle_radius) {
+    return 0.5 * fiber_radius + 4.0 * particle_radius;
+}
+
 // The obstacles' root function is the smallest |X - c_i|^2 - (R + r_i)^2 over the watched
 // spheres, capped at this value (in a_f^2): a sphere farther than sqrt(cap + (R + r_i)^2) a_f
 // from every point a flight compared it at changed nothing in that flight.

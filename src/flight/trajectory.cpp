@@ -659,7 +659,7 @@ FlightResult TrajectoryIntegrator::fly(const FlightState& start, std::vector<Fli
     // with its path length) is flown again from its start after a new query. The set changes
     // only at steps' ends, where the root function is positive before and after (no contact),
     // so CVODE's sign bookkeeping holds.
-    const double base_reach = 0.5 + 4.0 * s.R;  // a_f
+    const double base_reach = obstacle_query_reach(1.0, s.R);  // a_f
     double safe_range = base_reach - s.R;
     auto refresh = [&](const double* y, double next_path) {
         const auto [X, V] = s.cartesian(y);
