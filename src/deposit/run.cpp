@@ -286,6 +286,9 @@ void simulate(const Shared& sh, std::int64_t k, double window, flight::Trajector
             const double reach = on_deposit ? 2.0 * (fr.obstacle.radius + sh.particle.radius) : sh.fiber.radius + 2.0 * sh.particle.radius;
             blocker_query = index.queries.size();
             index.near_seen(touch.position, reach, near);  // recorded: blockers count for the validity check
+            // a fixed order whatever the index's layout (its cells), as the flight's watched spheres
+            std::sort(near.begin(), near.end(),
+                      [](const flight::SphereObstacle& p, const flight::SphereObstacle& q) { return p.id < q.id; });
             for (const auto& o : near) {
                 if (on_deposit && o.id == fr.obstacle.id) continue;
                 impact::TargetGeometry b;
