@@ -49,7 +49,7 @@ std::size_t Deposit::ColumnHash::operator()(const ColumnKey& k) const noexcept {
 }
 
 // Cells of 2 (typical_reach + r_max): the default run's flight queries (reach 0.5 a_f + 4 r_p)
-// took 3.7 us each particle with cells of 2 r_max (up to ~70 columns looked up per query), 1.7 us
+// took 3.7 us per particle with cells of 2 r_max (up to ~70 columns looked up per query), 1.7 us
 // with these (measured cells of 4, 8, 12, 16 and 32 r_max: 2.7, 2.0, 1.8, 1.7, 1.8 us).
 Deposit::Deposit(double fiber_radius, double segment_length, double max_particle_radius, double typical_reach)
     : fiber_radius_(fiber_radius),
@@ -64,7 +64,8 @@ Deposit::Deposit(double fiber_radius, double segment_length, double max_particle
         throw std::invalid_argument(
             fmt::format("deposit: max particle radius {} m must be > 0 and finite", max_particle_radius));
     if (!(std::isfinite(typical_reach) && typical_reach >= 0.0))
-        throw std::invalid_argument(fmt::format("deposit: typical query reach {} m must be >= 0 and finite", typical_reach));
+        throw std::invalid_argument(
+            fmt::format("deposit: typical query reach {} m must be >= 0 and finite", typical_reach));
 }
 
 Deposit::ColumnKey Deposit::column_of(const Eigen::Vector3d& x) const {

@@ -6,8 +6,7 @@
 // [0, L) with images at z +- L. Deposits at rest are held fixed when later particles hit them.
 // A uniform hash of xy columns (cells of twice the typical query's reach plus r_max: a flight's
 // query visits about four), each column sorted in z and searched by bisection, makes near() O(1)
-// on average; const queries are safe from several threads (nothing
-// is cached on a query).
+// on average; const queries are safe from several threads (nothing is cached on a query).
 #include "flight/obstacles.hpp"
 
 #include <Eigen/Core>
