@@ -180,7 +180,14 @@ struct FullModel {
     // after it are quadratures (the integrators skip their stage values)
     static constexpr int kInputs = ED;
 
-    void evaluate(const Vec& y, Eval& e, Vec* f) const {
+    void evaluate(const Vec& y, Eval& e, Vec* f) const { evaluate_up_to<true>(y, e, f); }
+    // The contact's kinematics (n, p, v_s, the spins) and the springs' trial forces and limits
+    // alone: no load, accelerations or slip rates (those fields of e are left as they were). The
+    // stick-side switch functions need no more (their root searches: -3.5 % of the run).
+    void evaluate_trials(const Vec& y, Eval& e) const { evaluate_up_to<false>(y, e, nullptr); }
+
+    template <bool Full>
+    [[gnu::always_inline]] inline void evaluate_up_to(const Vec& y, Eval& e, Vec* f) const {
         const Params& p = *P;
         e.q = y[Q];
         const LawPoint lp = Law::at(e.q);
@@ -261,6 +268,7 @@ struct FullModel {
             e.u_r = e.Mrc * xr;
             e.Mr = -e.u_r;
         }
+        if constexpr (!Full) return;
         if (p.load) {
             if (!affine.evaluate(*p.load, p.load_units, Xd, v, Om, e.ext)) {
                 const Load l = p.load->at(y[T] * p.Tu, p.x0 + p.L * Xd, v * p.vu, Om * p.inv_Tu);
@@ -558,14 +566,23 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                 return pick(ee);
             };
         };
+        // (for g of the kinematics and trial forces alone: FullModel::evaluate_trials)
+        auto fn_trials = [&](auto pick) {
+            return [&, pick](const Vec& yy) {
+                Eval ee;
+                mdl.evaluate_trials(yy, ee);
+                return pick(ee);
+            };
+        };
         if (yb[Q] <= q_rupture && e1.p < 0.0) {
             if (ya[Q] > q_rupture) consider(Ev::rupture, ode.locate(0, q_rupture));
             else consider(Ev::rupture, typename Ode::Located{ode.s_prev(), ya, ya});  // restarted on the rupture point
         }
         // Where an event that switches no model fell: on the dense output where there is one.
-        auto locate_booked = [&](auto pick) { return locate_dense(fn(pick), pick(e0), pick(e1)); };
+        auto locate_booked = [&](auto pick) { return locate_dense(fn_trials(pick), pick(e0), pick(e1)); };
         // A switch's event: its state from a full step (locate_fn), g's end values from e0 and e1.
         auto locate_switch = [&](auto pick) { return ode.locate_fn(fn(pick), pick(e0), pick(e1)); };
+        auto locate_trial_switch = [&](auto pick) { return ode.locate_fn(fn_trials(pick), pick(e0), pick(e1)); };
         // The turn (p from + to -) is booked where it falls, without a restart, which would cost
         // a full step; so is a reversal of v_s . xi within a slip (see Modes::slip_path_sign).
         std::optional<typename Ode::Located> turn, reversal;
@@ -585,8 +602,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             // g(e1) < 0 now switches at the step's start (locate_fn returns the start). (Not
             // merely g(e0) == 0: a re-stick leaves g = 0 too, and must not flip back at once.)
             const bool from_zero = e0.Flim == 0.0 && e0.u_s.norm() == 0.0;
-            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::slide_slip, locate_switch(g));
-            else if (from_zero && g(e1) < 0) consider(Ev::slide_slip, locate_switch(g));
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::slide_slip, locate_trial_switch(g));
+            else if (from_zero && g(e1) < 0) consider(Ev::slide_slip, locate_trial_switch(g));
         } else if (m.slide == Spring::slip && e1.rate_s <= 0) {
             // (only a downward crossing re-sticks: a slip entered with its loading rate already
             // below the limit's, as when the dashpot dominates a fast slip, goes on slipping, which
@@ -597,15 +614,15 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         if (m.twist == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Mtc - std::abs(ee.u_t); };
             const bool from_zero = e0.Mtc == 0.0 && e0.u_t == 0.0;  // as for sliding (Hertz touch)
-            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::twist_slip, locate_switch(g));
-            else if (from_zero && g(e1) < 0) consider(Ev::twist_slip, locate_switch(g));
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::twist_slip, locate_trial_switch(g));
+            else if (from_zero && g(e1) < 0) consider(Ev::twist_slip, locate_trial_switch(g));
         } else if (m.twist == Spring::slip && e1.rate_t <= 0) {
             if (e0.rate_t > 0) consider(Ev::twist_stick, locate_switch([](const Eval& ee) { return ee.rate_t; }));
 
         }
         if (m.roll == Spring::stick) {
             auto g = [](const Eval& ee) { return ee.Mrc - ee.u_r.norm(); };
-            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::roll_slip, locate_switch(g));
+            if (g(e0) > 0 && g(e1) <= 0) consider(Ev::roll_slip, locate_trial_switch(g));
         } else if (m.roll == Spring::slip && e1.rate_r <= 0) {
             if (e0.rate_r > 0) consider(Ev::roll_stick, locate_switch([](const Eval& ee) { return ee.rate_r; }));
 
