@@ -183,7 +183,7 @@ struct FullModel {
     void evaluate(const Vec& y, Eval& e, Vec* f) const { evaluate_up_to<true>(y, e, f); }
     // The contact's kinematics (n, p, v_s, the spins) and the springs' trial forces and limits
     // alone: no load, accelerations or slip rates (those fields of e are left as they were). The
-    // stick-side switch functions need no more (their root searches: -3.5 % of the run).
+    // stick-side switch functions need no more (their root searches; default run -1.1 % instructions).
     void evaluate_trials(const Vec& y, Eval& e) const { evaluate_up_to<false>(y, e, nullptr); }
 
     template <bool Full>
