@@ -562,6 +562,12 @@ bool TrajectoryIntegrator::Impl::fly_approach(double& t, std::array<double, 6>& 
         return false;
     };
     for (;;) {
+        // Moving in, a step may reach at most 1.2 times the straight-line time to the hand-over:
+        // uncapped, the last step overshot deep into the fiber's near field, where its stages met
+        // the strongest gradients, and was rejected first in 86 % of the default run's approaches
+        // (1.1 / 1.2 / 1.3 / 1.5 times: 7770 / 7585 / 7646 / 7801 step attempts against 8705).
+        const double inward = -rk.y()[2];
+        rk.set_max_step(inward > 0.0 ? 1.2 * (rk.y()[0] - hand_over) / inward : 0.0);
         const numerics::StepStatus st = rk.step();
         if (st != numerics::StepStatus::ok)
             throw NumericalError(fmt::format(
