@@ -131,6 +131,7 @@ struct Params {
     NormalModel law = NormalModel::jkr;
     double alpha = 0.0;
     double pull_off = 0.0;   // F_C (1 for JKR, 0 for Hertz)
+    double alpha_t = 0.0;    // the tangential dashpot's alpha: alpha with adhesion, 0 without (Hertz)
     double A = 0.0;          // contact radius a = A q^2
     double kappa = 0.0;      // k_T = 8 G a = kappa q^2
     double mu = 0.0;
@@ -187,7 +188,7 @@ struct FullModel {
     void evaluate_trials(const Vec& y, Eval& e) const { evaluate_up_to<false>(y, e, nullptr); }
 
     template <bool Full>
-    [[gnu::always_inline]] inline void evaluate_up_to(const Vec& y, Eval& e, Vec* f) const {
+    [[gnu::always_inline]] inline void evaluate_up_to(const Vec& __restrict y, Eval& __restrict e, Vec* __restrict f) const {
         const Params& p = *P;
         e.q = y[Q];
         const LawPoint lp = Law::at(e.q);
@@ -214,14 +215,14 @@ struct FullModel {
         // eta_T = eta_N (contact.md section 4) with adhesion. Without it (Hertz) the tangential
         // dashpot is off (choice): eta_T ~ sqrt(a) against k_T ~ a and a limit mu F ~ a^3 makes the
         // slider's reset rule degenerate near touch (the reset spring then reverses the force).
-        const double alpha_t = p.pull_off > 0.0 ? p.alpha : 0.0;
+        const double alpha_t = p.alpha_t;
         e.eta = alpha_t * lp.c;
         e.k_T = p.kappa * q2;
         // Marshall (2009) eq. 43: |F_s| <= mu |F_ne + 2 F_C|
         const double fl = lp.F + 2.0 * p.pull_off;
         e.Flim = p.mu * std::abs(fl);
         // slip velocity at the contact point, contact.md section 4
-        e.vs = v - v.dot(n) * n - p.rp * Om.cross(n);
+        e.vs = v + p_n * n - p.rp * Om.cross(n);  // (v . n = -p_n)
         e.Om_t = Om.dot(n);
         e.Om_r = Om - e.Om_t * n;
 
@@ -287,7 +288,7 @@ struct FullModel {
             const LawSlopes ls = Law::slopes(e.q);
             const double deta = alpha_t * ls.dc * p_n;  // d eta / ds
             const double dFlim = p.mu * (fl >= 0 ? 1.0 : -1.0) * ls.dF * p_n;
-            const Vector3d vs_dot = e.acc - (e.acc.dot(n) + v.dot(e.ndot)) * n - v.dot(n) * e.ndot -
+            const Vector3d vs_dot = e.acc - (e.acc.dot(n) + v.dot(e.ndot)) * n + p_n * e.ndot -
                                     p.rp * (e.alpha_dot.cross(n) + Om.cross(e.ndot));
             if (m.slide == Spring::slip) {
                 const Vector3d du = e.g * (e.k_T * e.vs + e.eta * vs_dot) + deta * e.vs;
@@ -825,6 +826,7 @@ Frame make_frame(const ContactSetup& c, const TargetGeometry& target, const Part
     const ProblemUnits& u = fr.u;
     P.L = u.length, P.Tu = u.time, P.Fu = u.energy / u.length;
     P.pull_off = c.law == NormalModel::jkr ? 1.0 : 0.0;
+    P.alpha_t = P.pull_off > 0.0 ? P.alpha : 0.0;
     P.A = c.law == NormalModel::jkr ? c.contact_radius_zero_load / u.length : std::sqrt(c.radius / u.length);
     P.kappa = 8.0 * c.shear_modulus * P.A * u.length * u.length / P.Fu;
     P.mu = c.sliding ? c.sliding->friction : 0.0;
