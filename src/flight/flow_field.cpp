@@ -229,16 +229,17 @@ private:
     template <bool Gradient>
     PolarFlowSample polar(double gap, double phi) const {
         const double U = velocity(), s = gap, rho = 1.0 + s;
+        const double inv_rho = 1.0 / rho;  // (one division for the three: each sat on the flight's critical path)
         const auto [sn, c] = numerics::sin_cos(phi);
-        double F = wall_F_ - c_.m * s / rho + c_.one * s + c_.cube * s * (3.0 + s * (3.0 + s));
-        double dF = wall_dF_ + c_.m * s * (2.0 + s) / (rho * rho) + 3.0 * c_.cube * s * (2.0 + s);
+        double F = wall_F_ - c_.m * s * inv_rho + c_.one * s + c_.cube * s * (3.0 + s * (3.0 + s));
+        double dF = wall_dF_ + c_.m * s * (2.0 + s) * (inv_rho * inv_rho) + 3.0 * c_.cube * s * (2.0 + s);
         if (has_log_) {
             const double l1p = std::log1p(s);
             F += c_.log * rho * l1p, dF += c_.log * l1p;
         }
         PolarFlowSample p;
         p.cos_phi = c, p.sin_phi = sn;
-        p.ur = -U * F / rho * c;
+        p.ur = -U * F * inv_rho * c;
         p.uphi = U * dF * sn;
         if constexpr (Gradient) {
             const double d2F = 2.0 * c_.m / (rho * rho * rho) + 6.0 * c_.cube * rho + (has_log_ ? c_.log / rho : 0.0);
