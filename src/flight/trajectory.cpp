@@ -110,6 +110,7 @@ struct FlightSystem final : sundials::OdeSystem {
     void rhs(double, const double* y, double* f) override {
         const PolarFlowSample u = flow->velocity_polar(y[0], y[1]);
         const double rho = 1.0 + y[0], c = u.cos_phi, sn = u.sin_phi;
+        const double inv_rho = 1.0 / rho;  // (known early: a division at the chain's end cost its latency)
         const Eigen::Vector3d w = slip(y, u);
         const double k = drag_factor(w) / p.stokes_radius;
         const double Gr = -p.gravity_hat.x() * c + p.gravity_hat.y() * sn;  // G . e_r
@@ -117,7 +118,7 @@ struct FlightSystem final : sundials::OdeSystem {
         f[0] = y[2];
         f[1] = y[3];
         f[2] = rho * y[3] * y[3] + k * w[0] + Gr;
-        f[3] = (k * w[1] + Gp - 2.0 * y[2] * y[3]) / rho;
+        f[3] = (k * w[1] + Gp - 2.0 * y[2] * y[3]) * inv_rho;
         if (n == 6) {
             f[4] = y[5];
             f[5] = k * w[2] + p.gravity_hat.z();
