@@ -43,6 +43,7 @@ struct Setup {
     Vector3d dir = Vector3d::UnitZ();
     bool adhesive = true;
     double FC = 0.0;            // pull-off force (normalised)
+    double inv_FC = 0.0;        // its reciprocal (0 without adhesion)
     double mu = 0.0, twist_factor = 2.0 / 3.0, theta_c = 0.0, R = 0.0;
     double a0 = 0.0;            // contact radius at zero load (normalised)
     double hertz_a = 0.0;       // Hertz: a = hertz_a * F^(1/3) (normalised)
@@ -64,7 +65,7 @@ struct State {
 // (a/a0)^(3/2) of a JKR contact under normal force FN (load control; at the pull-off point
 // when FN < -F_C), or F^(1/3) scaled for Hertz.
 double contact_w(const Setup& s, double FN) {
-    if (s.adhesive) return 0.5 * (1.0 + std::sqrt(std::max(0.0, 1.0 + FN / s.FC)));
+    if (s.adhesive) return 0.5 * (1.0 + std::sqrt(std::max(0.0, 1.0 + FN * s.inv_FC)));
     return std::cbrt(std::max(FN, 0.0));
 }
 // Contact radius (normalised) from contact_w: a = a0 w^(2/3) (JKR), hertz_a w (Hertz).
@@ -89,18 +90,24 @@ struct Model {
     void evaluate(const Vec& y, State& e) const {
         const Setup& s = *S;
         const Vector3d x = y.segment<3>(P), v = y.segment<3>(V), Om = y.segment<3>(W);
+        // (projections on n taken on c = rho n and scaled by 1/rho, as in the full model: they do
+        // not wait for rho's square root and reciprocal)
+        Vector3d c;
+        double inv_rho = 1.0;
         if (s.kind == TargetKind::flat) {
+            c = s.dir;
             e.n = s.dir, e.ndot.setZero();
         } else {
-            Vector3d c = x, vt = v;
+            c = x;
+            Vector3d vt = v;
             if (s.kind == TargetKind::fiber) c -= c.dot(s.dir) * s.dir, vt -= vt.dot(s.dir) * s.dir;
-            const double rho = c.norm();
-            e.n = c / rho;
-            e.ndot = (vt - vt.dot(e.n) * e.n) / rho;
+            inv_rho = 1.0 / c.norm();
+            e.n = c * inv_rho;
+            e.ndot = (vt - (vt.dot(c) * (inv_rho * inv_rho)) * c) * inv_rho;
         }
         const Vector3d& n = e.n;
-        e.vs = v - v.dot(n) * n - Om.cross(n);  // r_p = 1
-        e.Om_t = Om.dot(n);
+        e.vs = v - (v.dot(c) * (inv_rho * inv_rho)) * c - inv_rho * Om.cross(c);  // r_p = 1
+        e.Om_t = Om.dot(c) * inv_rho;
         e.Om_r = Om - e.Om_t * n;
         if (s.load) {
             if (!affine.evaluate(*s.load, s.load_units, x, v, Om, e.ext)) {
@@ -127,7 +134,7 @@ struct Model {
         // a stuck twist Omega_t's, alpha . n = -Omega . ndot. The normal constraint decouples (no
         // tangential reaction has a normal part), so F_N, and with it every slip limit, is explicit;
         // the stuck reactions then follow in closed form (no solve, no iteration).
-        const double FN = e.FN = -v.dot(e.ndot) - e.ext.force.dot(n);
+        const double FN = e.FN = -v.dot(e.ndot) - e.ext.force.dot(c) * inv_rho;
         const double w = e.w = contact_w(s, FN);
         e.Flim = s.mu * std::abs(FN + 2.0 * s.FC);
         // Dominik & Tielens rolling limit 4 F_C (a/a0)^(3/2) theta_c R
@@ -287,6 +294,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     s.tr = std::sqrt(m * s.rp / Fr);
     s.t0 = t0;
     s.FC = c.pull_off_force / Fr;
+    s.inv_FC = s.FC > 0.0 ? 1.0 / s.FC : 0.0;
     s.mu = c.sliding ? c.sliding->friction : 0.0;
     if (c.twisting && c.twisting->limit == TwistingLimit::hertz_pressure) s.twist_factor = 3.0 * std::numbers::pi / 16.0;
     if (c.rolling) s.theta_c = c.rolling->critical_angle;
