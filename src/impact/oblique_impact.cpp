@@ -16,6 +16,7 @@
 #include <numbers>
 #include <optional>
 #include <string_view>
+#include <vector>
 
 namespace fiberstick::impact {
 
@@ -544,6 +545,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         if constexpr (requires { ode.locate_fn_dense(g, g_start, g_end); }) return ode.locate_fn_dense(g, g_start, g_end);
         else return ode.locate_fn(g, g_start, g_end);
     };
+    std::vector<double> gaps_at_end(blockers.size());  // the blockers' gaps at the last step's end
+    bool gaps_at_end_valid = false;
     for (;;) {
         const bool certain_at_start = out.stick_certain;
         const numerics::StepStatus st = ode.step();
@@ -641,17 +644,21 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         // the impact itself, before the stick is certain: the single-contact episode cannot
         // describe the double collision, and letting it run on overlapped the neighbour (by up to
         // 0.02 r_p: the centre moves ~v_t t_c ~ 30 nm during an impact); such ends are counted.
-        {
-            if (!blockers.empty())
-                out.max_excursion = std::max({out.max_excursion, ya.template segment<3>(X).norm(), yb.template segment<3>(X).norm()});
-            for (const TargetGeometry& b : blockers) {
+        // (The gaps at a step's start are the last step's end ones, unless a restart came between.)
+        if (!blockers.empty()) {
+            if (!gaps_at_end_valid) out.max_excursion = std::max(out.max_excursion, ya.template segment<3>(X).norm());
+            out.max_excursion = std::max(out.max_excursion, yb.template segment<3>(X).norm());
+            for (std::size_t i = 0; i < blockers.size(); ++i) {
+                const TargetGeometry& b = blockers[i];
                 auto gap = [&](const Vec& yy) {
                     return height_above(b, P.x0 + P.L * yy.template segment<3>(X)) / (P.rp * P.L) - 1.0;
                 };
-                const double g0 = gap(ya), g1 = gap(yb);
+                const double g0 = gaps_at_end_valid ? gaps_at_end[i] : gap(ya), g1 = gap(yb);
+                gaps_at_end[i] = g1;
                 if (g0 > 0.0 && g1 <= 0.0) consider(Ev::block, ode.locate_fn([&](const Vec& yy) { return gap(yy); }));
                 else if (g0 <= 0.0 && g1 < g0) consider(Ev::block, typename Ode::Located{ode.s_prev(), ya, ya});
             }
+            gaps_at_end_valid = true;
         }
 
         // The turn and the certain stick (the dashpot's work, which only grows, past d_stick)
@@ -799,6 +806,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         if (out.slip_events > 100000) fail("more than 100000 stick-slip switches (chattering)", y, P);
         out.max_q = std::max(out.max_q, y[Q]);
         ode.restart(s_ev, y, ode.next_step());
+        gaps_at_end_valid = false;
         e0 = ode.rhs().last;
     }
     out.stats = ode.stats();
