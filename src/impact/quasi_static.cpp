@@ -10,6 +10,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <vector>
 
 namespace fiberstick::impact {
 
@@ -375,6 +376,8 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
     auto normal_margin = [&](const State& e) { return s.adhesive ? e.FN + s.FC : e.FN; };
     if (normal_margin(e0) < 0.0) return finish(QuasiStaticEnd::Kind::detached, ode.y(), e0);
     if (at_rest(ode.y(), e0)) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);
+    std::vector<double> gaps_at_end(blockers.size());  // the blockers' gaps at the last step's end
+    bool gaps_at_end_valid = false;
     for (;;) {
         const numerics::StepStatus st = ode.step();
         if (st != numerics::StepStatus::ok)
@@ -431,17 +434,22 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
         }
         if (ode.y()[T] >= t_end) consider(Ev::time, ode.locate(T, t_end));
         // touching another body: the particle comes to rest against both
-        if (!blockers.empty())
-            for (const Vec* yy : {&ode.y_prev(), &ode.y()})
-                out.max_excursion = std::max(out.max_excursion, (target.point + s.rp * yy->segment<3>(P) - start.position).norm());
-        for (const TargetGeometry& b : blockers) {
+        // (the gaps at the step's start: the last step's end ones, unless a restart came between)
+        for (const Vec* yy : {&ode.y_prev(), &ode.y()}) {
+            if (blockers.empty() || (yy == &ode.y_prev() && gaps_at_end_valid)) continue;
+            out.max_excursion = std::max(out.max_excursion, (target.point + s.rp * yy->segment<3>(P) - start.position).norm());
+        }
+        for (std::size_t i = 0; i < blockers.size(); ++i) {
+            const TargetGeometry& b = blockers[i];
             auto gap = [&](const Vec& yy) { return height_above(b, target.point + s.rp * yy.segment<3>(P)) / s.rp - 1.0; };
-            const double g0 = gap(ode.y_prev()), g1 = gap(ode.y());
+            const double g0 = gaps_at_end_valid ? gaps_at_end[i] : gap(ode.y_prev()), g1 = gap(ode.y());
+            gaps_at_end[i] = g1;
             if (g0 > 0.0 && g1 <= 0.0)
                 consider(Ev::block, ode.locate_fn([&](const Vec& yy, const Vec&) { return gap(yy); }));
             else if (g0 <= 0.0 && g1 < g0)  // touching it already (landed against two bodies): moving in stops at once
                 consider(Ev::block, numerics::Dopri5<N, Model>::Located{ode.s_prev(), ode.y_prev(), ode.y_prev()});
         }
+        gaps_at_end_valid = true;
         if (ev == Ev::none) {
             e0 = e1;
             cap_step(ode.y(), &e1);
@@ -475,6 +483,7 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
             choose_modes(mdl, y2, c, out.projection_loss);
         }
         ode.restart(s_ev, y2, ode.next_step());
+        gaps_at_end_valid = false;
         e0 = mdl.last;  // (the restart evaluated the model at y2)
         cap_step(ode.y(), &e0);
         if (at_rest(ode.y(), e0)) return finish(QuasiStaticEnd::Kind::rest, ode.y(), e0);
