@@ -454,6 +454,23 @@ struct FullRun {
     Modes modes;
 };
 
+// A value that may be missing, without std::optional's construction cost for a large trivial T:
+// GCC 12 zero-fills std::optional<Located>'s 424-byte payload at every construction (four per
+// step of the full model: 1.3 % of the default run's time).
+template <class T>
+struct MaybeLocated {
+    T value;
+    bool has = false;
+    explicit operator bool() const { return has; }
+    T& operator*() { return value; }
+    T* operator->() { return &value; }
+    const T* operator->() const { return &value; }
+    MaybeLocated& operator=(const T& v) {
+        value = v, has = true;
+        return *this;
+    }
+};
+
 template <class Law, template <int, class> class Integrator>
 FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& sol, double q_rupture,
                  double d_stick, bool watch_turn, std::span<const TargetGeometry> blockers) {
@@ -595,7 +612,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         auto locate_trial_switch = [&](auto pick) { return ode.locate_fn(fn_trials(pick), pick(e0), pick(e1)); };
         // The turn (p from + to -) is booked where it falls, without a restart, which would cost
         // a full step; so is a reversal of v_s . xi within a slip (see Modes::slip_path_sign).
-        std::optional<typename Ode::Located> turn, reversal;
+        MaybeLocated<typename Ode::Located> turn, reversal;
         if (!turned && e0.p > 0.0 && e1.p <= 0.0)
             turn = locate_dense([&](const Vec& yy) { return mdl.normal_speed(yy); }, e0.p, e1.p);
         if (mdl.m.slide == Spring::slip) {
@@ -698,7 +715,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
             // through their bound soon after), and at the step's end, where the oscillation's energy or
             // the time spent, if they crossed their bounds within the step, are located on the dense
             // output (held at the step's end counts there).
-            std::optional<typename Ode::Located> first;
+            MaybeLocated<typename Ode::Located> first;
             if (turn && certain_at_start) {
                 first = *turn;
             } else if (turned && out.stick_certain && !certain_at_start) {
@@ -707,7 +724,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                 mend_located(*first);
                 if (turn && turn->s > first->s) first = *turn;
             }
-            std::optional<typename Ode::Located> at;
+            MaybeLocated<typename Ode::Located> at;
             if (first) {
                 Eval ef;
                 mdl.evaluate(first->y, ef, nullptr);
