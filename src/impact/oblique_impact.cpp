@@ -526,7 +526,11 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
     double t_turn = 0.0;
     const bool adhesive = P.pull_off > 0.0;
     // (init and restart evaluate the right-hand side at their state: its Eval is `last`)
-    Eval e0 = ode.rhs().last, e1;
+    // e0, e1: the evaluations at the step's start and end, in two slots that swap roles after a
+    // step (copying a 61-field Eval from one to the other cost 1 % of the run)
+    Eval evals[2];
+    evals[0] = ode.rhs().last;
+    int start_slot = 0;
     // The quasi-static description may take over after the turn once the normal oscillation's
     // energy (nullopt: no equilibrium to decay to) is below quasi_static_tolerance, or the contact
     // holds, or full_model_time is spent.
@@ -572,6 +576,8 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
         FullModel<Law>& mdl = ode.rhs();
         const Vec& ya = ode.y_prev();
         const Vec& yb = ode.y();
+        Eval& e0 = evals[start_slot];
+        Eval& e1 = evals[1 - start_slot];
         e1 = mdl.last;  // evaluated at yb by the step
         out.max_q = std::max(out.max_q, yb[Q]);
 
@@ -760,7 +766,7 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                 out.stick_certain = true;
                 break;
             }
-            e0 = e1;
+            start_slot = 1 - start_slot;  // e1 is the next step's e0
             continue;
         }
         // A spring's loading rate (in s-time, a factor d delta/dq) vanishes at the fold, so its
