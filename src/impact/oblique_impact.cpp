@@ -592,20 +592,21 @@ FullRun run_full(const Params& P, Modes modes, Vec y0, const ContactSolverSpec& 
                 if (ev == Ev::none || loc.s < s_ev) ev = kind, s_ev = loc.s, y_ev = loc.y;
             }
         };
+        // (the model reads only the right-hand side's inputs: the dense output's trials interpolate those)
         auto fn = [&](auto pick) {
-            return [&, pick](const Vec& yy) {
+            return numerics::OnRhsInputs{[&, pick](const Vec& yy) {
                 Eval ee;
                 mdl.evaluate(yy, ee, nullptr);
                 return pick(ee);
-            };
+            }};
         };
         // (for g of the kinematics and trial forces alone: FullModel::evaluate_trials)
         auto fn_trials = [&](auto pick) {
-            return [&, pick](const Vec& yy) {
+            return numerics::OnRhsInputs{[&, pick](const Vec& yy) {
                 Eval ee;
                 mdl.evaluate_trials(yy, ee);
                 return pick(ee);
-            };
+            }};
         };
         if (yb[Q] <= q_rupture && e1.p < 0.0) {
             if (ya[Q] > q_rupture) consider(Ev::rupture, ode.locate(0, q_rupture));

@@ -326,6 +326,13 @@ private:
         y = r_[7];
         for (int k = 6; k >= 0; --k) y = r_[k] + ((k % 2) == 1 ? th1 : th) * y;
     }
+    // The components the right-hand side reads alone (the same nesting; the rest left as they are).
+    void dense_y_inputs(double th, Vec& y) const {
+        constexpr int K = Base::kStageInputs;
+        const double th1 = 1.0 - th;
+        y.template head<K>() = r_[7].template head<K>();
+        for (int k = 6; k >= 0; --k) y.template head<K>() = r_[k].template head<K>() + ((k % 2) == 1 ? th1 : th) * y.template head<K>();
+    }
     // One component of the dense output (the same nesting).
     double dense_component(double th, int i) const {
         const double th1 = 1.0 - th;
@@ -338,8 +345,13 @@ private:
     double dense_root(G&& g, double glo, double ghi, double g_tol) {
         prepare_dense();
         Vec y, f;
+        if constexpr (reads_rhs_inputs_only<std::remove_cvref_t<G>>)
+            y.template tail<N - Base::kStageInputs>().setZero();  // (never read)
         auto gt = [&](double th) {
-            if constexpr (std::is_invocable_v<G&, const Vec&>) {
+            if constexpr (reads_rhs_inputs_only<std::remove_cvref_t<G>>) {
+                dense_y_inputs(th, y);
+                return g(y);
+            } else if constexpr (std::is_invocable_v<G&, const Vec&>) {
                 dense_y(th, y);  // g(y): no derivative needed
                 return g(y);
             } else {
@@ -366,8 +378,7 @@ private:
     // The dense output's state at the fraction th of the last step (f left to the caller).
     void dense_at(double th, Located& out) {
         out.s = s_prev_ + th * h_prev_;
-        Vec dy;
-        dense(th, out.y, dy);
+        dense_y(th, out.y);
         ++stats_.event_iterations;
     }
     // The state after a full step of length h from the start of the last step. Its stages

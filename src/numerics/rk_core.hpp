@@ -75,6 +75,22 @@ double event_value(G& g, const V& y, const V& f) {
     else return g(y, f);
 }
 
+// An event function of the state g(y) that reads only the components the right-hand side reads
+// (rhs_inputs; e.g. one that evaluates the model there): the root searches on a dense output then
+// interpolate only those.
+template <class G>
+struct OnRhsInputs {
+    G g;
+    template <class V>
+    double operator()(const V& y) const { return g(y); }
+};
+template <class G>
+OnRhsInputs(G) -> OnRhsInputs<G>;
+template <class G>
+inline constexpr bool reads_rhs_inputs_only = false;
+template <class G>
+inline constexpr bool reads_rhs_inputs_only<OnRhsInputs<G>> = true;
+
 template <int N, class Rhs>
 class RkCore {
 public:
