@@ -4,6 +4,7 @@
 // flow's drag and torque, gravity, a constant load of a study). SI units, in the frame of the
 // episode.
 #include <Eigen/Core>
+#include <cmath>
 
 #include <limits>
 #include <optional>
@@ -55,7 +56,13 @@ public:
     bool evaluate(const ExternalLoad& load, const Units& u, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
                   const Eigen::Vector3d& omega, Load& out) {
         if (!have_ || (x.head<2>() - centre_).squaredNorm() > radius2_) {
-            if (!usable_ || !refresh(load, u, x)) return false;
+            // A new expansion about a point 0.9 radius ahead along the motion in x-y, not about x:
+            // x lies inside its radius, and the particle crosses nearly two radii before the next
+            // (same error bound; the default run refreshed every 1e-4 a_f, ~47 times an impact).
+            Eigen::Vector3d centre = x;
+            const double speed = v.head<2>().norm();
+            if (have_ && speed > 0.0) centre.head<2>() += v.head<2>() * (0.9 * std::sqrt(radius2_) / speed);
+            if (!usable_ || !refresh(load, u, centre)) return false;
         }
         const Eigen::Vector2d dx = x.head<2>() - centre_;
         out.force = force0_ + force_gradient_ * dx - force_per_velocity_ * v;
