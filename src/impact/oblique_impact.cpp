@@ -201,7 +201,7 @@ struct FullModel {
         // (1/rho^2): computed while rho's square root and reciprocal are still on their way, they
         // no longer wait for them (the right-hand side's longest chain: default run's impacts -4 % time).
         Vector3d c;
-        double inv_rho = 1.0;
+        double inv_rho = 1.0, c2 = 1.0;  // (c2 = rho^2)
         if (p.kind == TargetKind::flat) {
             c = p.dir;
             e.n = p.dir, e.ndot.setZero();
@@ -209,7 +209,8 @@ struct FullModel {
             c = normal_offset(p, Xd);
             Vector3d vt = v;
             if (p.kind == TargetKind::fiber) vt -= vt.dot(p.dir) * p.dir;
-            inv_rho = 1.0 / c.norm();
+            c2 = c.squaredNorm();
+            inv_rho = 1.0 / std::sqrt(c2);
             e.n = c * inv_rho;
             e.ndot = (vt - (vt.dot(c) * (inv_rho * inv_rho)) * c) * inv_rho;
         }
@@ -241,7 +242,13 @@ struct FullModel {
         // Both are used by their tangential parts only (the transport terms keep them tangent to
         // first order; a drifted normal part would do work the sliding and rolling terms miss).
         const Vector3d xi_t = y.template segment<3>(S) - (y.template segment<3>(S).dot(c) * inv_rho2) * c;
-        const Vector3d xi = m.slide == Spring::slip ? Vector3d(xi_t.normalized()) : xi_t;
+        // A slot's tangential part w_t normalised (slip modes), its length from |w|^2 - (w.c)^2 / rho^2:
+        // that does not wait for 1/rho either.
+        auto unit_tangential = [&](const Vector3d& w, const Vector3d& w_t) {
+            const double wc = w.dot(c), t2 = w.squaredNorm() - wc * wc / c2;
+            return t2 > 0.0 ? Vector3d(w_t * (1.0 / std::sqrt(t2))) : w_t;
+        };
+        const Vector3d xi = m.slide == Spring::slip ? unit_tangential(y.template segment<3>(S), xi_t) : xi_t;
         // Springs in incremental form (choice): the slots hold the elastic force (moment) itself,
         // integrated as d f = k_T dxi (Mindlin & Deresiewicz 1953; as in DEM codes' history), so
         // the stiffness's growth with a does not load a stretched spring, and the slider's
@@ -268,7 +275,7 @@ struct FullModel {
         e.eta_R = p.alpha_roll > 0.0 ? p.alpha_roll * std::sqrt(p.I * e.k_R * p.R) : 0.0;
         e.Mrc = e.k_R * p.theta_c * p.R;
         const Vector3d xr_t = y.template segment<3>(R) - (y.template segment<3>(R).dot(c) * inv_rho2) * c;
-        const Vector3d xr = m.roll == Spring::slip ? Vector3d(xr_t.normalized()) : xr_t;
+        const Vector3d xr = m.roll == Spring::slip ? unit_tangential(y.template segment<3>(R), xr_t) : xr_t;
         if (m.roll == Spring::stick) {
             e.u_r = xr + e.eta_R * e.Om_r;
             e.Mr = -e.u_r;
