@@ -435,9 +435,10 @@ QuasiStaticEnd run_quasi_static(const ContactSetup& c, const TargetGeometry& tar
         if (ode.y()[T] >= t_end) consider(Ev::time, ode.locate(T, t_end));
         // touching another body: the particle comes to rest against both
         // (the gaps at the step's start: the last step's end ones, unless a restart came between)
-        for (const Vec* yy : {&ode.y_prev(), &ode.y()}) {
-            if (blockers.empty() || (yy == &ode.y_prev() && gaps_at_end_valid)) continue;
-            out.max_excursion = std::max(out.max_excursion, (target.point + s.rp * yy->segment<3>(P) - start.position).norm());
+        if (!blockers.empty()) {
+            auto excursion = [&](const Vec& yy) { return (target.point + s.rp * yy.segment<3>(P) - start.position).norm(); };
+            if (!gaps_at_end_valid) out.max_excursion = std::max(out.max_excursion, excursion(ode.y_prev()));
+            out.max_excursion = std::max(out.max_excursion, excursion(ode.y()));
         }
         for (std::size_t i = 0; i < blockers.size(); ++i) {
             const TargetGeometry& b = blockers[i];
