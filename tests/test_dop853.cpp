@@ -149,4 +149,29 @@ void quadratures_skipped_and_identical(int stages) {
 }  // namespace
 
 TEST(Dop853, StagesSkipTheQuadraturesTheRightHandSideDoesNotRead) { quadratures_skipped_and_identical<Dop853>(12); }
+
+// An event function marked as reading only the right-hand side's inputs (OnRhsInputs) is searched
+// on those components of the dense output alone: the same root, bit for bit, as unmarked, and the
+// located state still carries the quadrature.
+TEST(Dop853, EventOnTheRightHandSidesInputsFindsTheSameRoot) {
+    long seen = 0;
+    const Dopri5Settings set{1e-9, 1e-12, 100000, 0.0};
+    Dop853<3, OscillatorEnergyInputs> ode(OscillatorEnergyInputs{{&seen}}, set);
+    ode.init(0.0, Vec3(1.0, 0.0, 0.0));
+    int found = 0;
+    while (ode.s() < 7.0) {
+        ASSERT_EQ(ode.step(), StepStatus::ok);
+        if ((ode.y_prev()[0] > 0.0) == (ode.y()[0] > 0.0)) continue;
+        auto g = [](const Vec3& y) { return y[0]; };  // cos s: roots at pi/2, 3 pi/2
+        const auto plain = ode.locate_fn_dense(g);
+        const auto marked = ode.locate_fn_dense(OnRhsInputs{g});
+        EXPECT_EQ(plain.s, marked.s);
+        for (int i = 0; i < 3; ++i) EXPECT_EQ(plain.y[i], marked.y[i]) << i;
+        const double root = (2 * found + 1) * std::numbers::pi / 2;
+        EXPECT_NEAR(marked.s, root, 1e-8);
+        EXPECT_NEAR(marked.y[2], 0.5 * root - 0.25 * std::sin(2.0 * root), 1e-7);  // the quadrature, E(s)
+        ++found;
+    }
+    EXPECT_EQ(found, 2);
+}
 TEST(Dopri5, StagesSkipTheQuadraturesTheRightHandSideDoesNotRead) { quadratures_skipped_and_identical<Dopri5>(6); }
