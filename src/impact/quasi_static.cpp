@@ -107,7 +107,8 @@ struct Model {
             e.ndot = (vt - (vt.dot(c) * (inv_rho * inv_rho)) * c) * inv_rho;
         }
         const Vector3d& n = e.n;
-        e.vs = v - (v.dot(c) * (inv_rho * inv_rho)) * c - inv_rho * Om.cross(c);  // r_p = 1
+        const double inv_rho2 = inv_rho * inv_rho;
+        e.vs = v - (v.dot(c) * inv_rho2) * c - inv_rho * Om.cross(c);  // r_p = 1
         e.Om_t = Om.dot(c) * inv_rho;
         e.Om_r = Om - e.Om_t * n;
         if (s.load) {
